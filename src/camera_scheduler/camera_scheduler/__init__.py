@@ -1,0 +1,1 @@
+"""Self-configuring sleep/wake control of the IR camera network from the EKF prediction."""

@@ -1,0 +1,130 @@
+"""Message <-> numpy conversions shared by the LSVLS nodes.
+
+Time in the core is float seconds; quaternions are (x, y, z, w); twists in
+``nav_msgs/Odometry`` are in the child frame, as its definition requires.
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point32, PolygonStamped, Quaternion
+from lsvls_core.camera import PinholeCamera
+from nav_msgs.msg import Odometry
+import numpy as np
+from sensor_msgs.msg import CameraInfo
+
+
+def seconds_to_stamp(seconds: float) -> Time:
+    """Float seconds -> builtin_interfaces/Time (nanosecond resolution)."""
+    nanos = int(round(seconds * 1e9))
+    return Time(sec=nanos // 1_000_000_000, nanosec=nanos % 1_000_000_000)
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    """builtin_interfaces/Time -> float seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def yaw_to_quaternion(yaw: float) -> Quaternion:
+    """Rotation about z by ``yaw`` radians."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def quaternion_to_yaw(q: Quaternion) -> float:
+    """Yaw (rad, (-pi, pi]) of a quaternion (roll and pitch ignored)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+# ---------------------------------------------------------------- blobs
+def blobs_to_polygon(stamp_s: float, frame_id: str, blobs: np.ndarray) -> PolygonStamped:
+    """(K, 3) rows (u px, v px, size) -> PolygonStamped (x=u, y=v, z=size)."""
+    msg = PolygonStamped()
+    msg.header.stamp = seconds_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.polygon.points = [Point32(x=float(u), y=float(v), z=float(s)) for u, v, s in blobs]
+    return msg
+
+
+def polygon_to_blobs(msg: PolygonStamped) -> tuple[float, str, np.ndarray]:
+    """PolygonStamped -> (stamp s, frame_id, (K, 3) float64 rows u, v, size)."""
+    blobs = np.array([[p.x, p.y, p.z] for p in msg.polygon.points], dtype=float)
+    return stamp_to_seconds(msg.header.stamp), msg.header.frame_id, blobs.reshape(-1, 3)
+
+
+def camera_id_from_frame(frame_id: str) -> int | None:
+    """``camera_07_optical`` -> 7; None if the frame is not a camera optical frame."""
+    parts = frame_id.split('_')
+    if len(parts) >= 2 and parts[0] == 'camera' and parts[1].isdigit():
+        return int(parts[1])
+    return None
+
+
+# ---------------------------------------------------------------- camera info
+def camera_info_from_camera(camera: PinholeCamera, stamp_s: float = 0.0) -> CameraInfo:
+    """CameraInfo with K, identity R, and P = K [R|t] mapping *world* points to pixels.
+
+    Note: ROS's P normally maps points of the (rectified) optical frame; here,
+    as the LSVLS contract states, P includes the extrinsics, so a consumer can
+    triangulate in the world frame straight from the message.
+    """
+    msg = CameraInfo()
+    msg.header.stamp = seconds_to_stamp(stamp_s)
+    msg.header.frame_id = camera.optical_frame
+    msg.width = camera.width
+    msg.height = camera.height
+    msg.distortion_model = 'plumb_bob'
+    msg.d = [0.0] * 5
+    msg.k = [float(v) for v in camera.intrinsic_matrix.ravel()]
+    msg.r = [float(v) for v in np.eye(3).ravel()]
+    msg.p = [float(v) for v in camera.projection_matrix.ravel()]
+    return msg
+
+
+# ---------------------------------------------------------------- odometry
+def odometry_from_state(stamp_s: float, frame_id: str, child_frame_id: str, *, x: float,
+                        y: float, z: float, yaw: float, vx: float, vy: float, vz: float,
+                        yaw_rate: float, pose_covariance: np.ndarray | None = None,
+                        twist_covariance: np.ndarray | None = None) -> Odometry:
+    """Odometry from a world-frame state.
+
+    (vx, vy, vz) are world-frame velocities (m/s); they are rotated into the child
+    frame for ``twist``. Covariances are 6x6 over (x, y, z, roll, pitch, yaw) /
+    (vx, vy, vz, wx, wy, wz), the twist one in the child frame already.
+    """
+    msg = Odometry()
+    msg.header.stamp = seconds_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose.position.x = float(x)
+    msg.pose.pose.position.y = float(y)
+    msg.pose.pose.position.z = float(z)
+    msg.pose.pose.orientation = yaw_to_quaternion(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
+    msg.twist.twist.linear.x = float(c * vx + s * vy)
+    msg.twist.twist.linear.y = float(-s * vx + c * vy)
+    msg.twist.twist.linear.z = float(vz)
+    msg.twist.twist.angular.z = float(yaw_rate)
+    if pose_covariance is not None:
+        msg.pose.covariance = [float(v) for v in np.asarray(pose_covariance).ravel()]
+    if twist_covariance is not None:
+        msg.twist.covariance = [float(v) for v in np.asarray(twist_covariance).ravel()]
+    return msg
+
+
+def state_from_odometry(msg: Odometry) -> dict[str, float]:
+    """Odometry -> dict t, x, y, z, yaw, vx, vy, vz (world frame), yaw_rate, v_forward."""
+    yaw = quaternion_to_yaw(msg.pose.pose.orientation)
+    c, s = math.cos(yaw), math.sin(yaw)
+    bx, by = msg.twist.twist.linear.x, msg.twist.twist.linear.y
+    return {'t': stamp_to_seconds(msg.header.stamp),
+            'x': msg.pose.pose.position.x, 'y': msg.pose.pose.position.y,
+            'z': msg.pose.pose.position.z, 'yaw': yaw,
+            'vx': c * bx - s * by, 'vy': s * bx + c * by, 'vz': msg.twist.twist.linear.z,
+            'yaw_rate': msg.twist.twist.angular.z, 'v_forward': bx}
+
+
+def pose_covariance_6x6(msg: Odometry) -> np.ndarray:
+    """The pose covariance of an Odometry as a (6, 6) array."""
+    return np.array(msg.pose.covariance, dtype=float).reshape(6, 6)

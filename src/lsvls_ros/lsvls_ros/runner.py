@@ -1,0 +1,51 @@
+"""The Jazzy ``main()`` idiom for every LSVLS node, with --help and clean failures."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable, Sequence
+
+from lsvls_core.config import ConfigError
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from lsvls_ros.params import describe_parameters, ParameterError, ParamSpec
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """True when the user asked for --help before any --ros-args."""
+    head = list(argv[1:])
+    if '--ros-args' in head:
+        head = head[:head.index('--ros-args')]
+    return '-h' in head or '--help' in head
+
+
+def run_node(factory: Callable[[], Node], *, executable: str, summary: str,
+             specs: Sequence[ParamSpec] = (), argv: Sequence[str] | None = None) -> int:
+    """Create the node with ``factory`` and spin it until Ctrl-C or external shutdown.
+
+    Returns the process exit code: 0 on a clean stop, 2 when a parameter or a
+    parameter/calibration file is bad (the reason is printed to stderr).
+    """
+    argv = list(sys.argv if argv is None else argv)
+    if wants_help(argv):
+        print(f'usage: ros2 run <package> {executable} [--ros-args -p name:=value '
+              f'--params-file FILE]\n\n{summary}\n\nparameters:\n{describe_parameters(specs)}')
+        return 0
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ConfigError, ParameterError) as exc:
+        print(f'{executable}: error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

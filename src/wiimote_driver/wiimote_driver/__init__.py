@@ -1,0 +1,3 @@
+"""Nintendo Wiimote IR camera driver node: publishes IR blob pixels, CameraInfo and diagnostics;
+sim and HID (Bluetooth) backends.
+"""

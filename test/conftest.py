@@ -1,0 +1,24 @@
+"""Test-wide set-up: import paths, loopback-only DDS, a private ROS domain per run."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import random
+import sys
+
+ROOT = Path(__file__).resolve().parents[1]
+_SRC = [str(p) for p in sorted((ROOT / 'src').iterdir()) if (p / 'package.xml').exists()]
+for path in reversed(_SRC):
+    if path not in sys.path:
+        sys.path.insert(0, path)
+if str(ROOT / 'test') not in sys.path:
+    sys.path.insert(0, str(ROOT / 'test'))
+
+# Subprocesses (node processes) inherit these.
+os.environ['PYTHONPATH'] = os.pathsep.join(
+    _SRC + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p])
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
+os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+os.environ['LSVLS_PARAMS_DIR'] = str(ROOT / 'params')
