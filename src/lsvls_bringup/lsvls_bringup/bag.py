@@ -1,0 +1,210 @@
+"""rosbag2 (MCAP storage, Jazzy metadata) writing, reading and recovery -- ROS-free.
+
+Writing uses ``rosbags.rosbag2.Writer`` with the MCAP storage plugin and stores
+the CDR bytes exactly as received (no re-serialisation). To make a crash or a
+kill leave a readable bag, ``BagWriter`` closes the pending MCAP chunk and
+flushes the file every ``flush_period_s`` seconds of message time; only the
+last, unflushed period can be lost.
+
+A bag without ``metadata.yaml`` or without the MCAP footer (the writer was
+killed) is *truncated*: ``open_bag`` reports it and reads every complete record
+up to the cut with the independent ``mcap`` stream reader; ``recover_bag``
+writes those messages into a new, complete bag.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+class BagError(RuntimeError):
+    """A bag cannot be opened or written."""
+
+
+def make_qos(*, reliable: bool, transient_local: bool, depth: int = 10) -> Qos:
+    """A rosbags Qos record for a topic's offered QoS (stored in the bag metadata)."""
+    zero = QosTime(0, 0)
+    return Qos(history=QosHistory.KEEP_LAST, depth=depth,
+               reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               durability=(QosDurability.TRANSIENT_LOCAL if transient_local
+                           else QosDurability.VOLATILE),
+               deadline=zero, lifespan=zero, liveliness=QosLiveliness.AUTOMATIC,
+               liveliness_lease_duration=zero, avoid_ros_namespace_conventions=False)
+
+
+class BagWriter:
+    """Writes raw CDR messages into a new rosbag2 directory (MCAP, version 9).
+
+    ``write(topic, msgtype, t_ns, data)`` registers the topic on first use;
+    ``msgtype`` is the ROS 2 name, e.g. ``nav_msgs/msg/Odometry``.
+    """
+
+    def __init__(self, path: str | Path, *, flush_period_s: float = 1.0) -> None:
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f'{self.path} exists already; choose a new bag directory')
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._connections: dict[str, object] = {}
+        self._flush_period_ns = int(flush_period_s * 1e9)
+        self._last_flush_ns: int | None = None
+        self.count = 0
+
+    def add_topic(self, topic: str, msgtype: str, qos: Qos | None = None) -> None:
+        """Register ``topic`` (idempotent). Unknown message types raise BagError."""
+        if topic in self._connections:
+            return
+        if msgtype not in TYPESTORE.types:
+            raise BagError(f'{topic}: message type {msgtype} is not in the Jazzy typestore')
+        profiles = [qos] if qos is not None else []
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=profiles)
+
+    def write(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
+        """Append one serialised message received at ``t_ns`` (ns)."""
+        if topic not in self._connections:
+            self.add_topic(topic, msgtype)
+        self._writer.write(self._connections[topic], int(t_ns), data)
+        self.count += 1
+        if self._last_flush_ns is None:
+            self._last_flush_ns = t_ns
+        elif t_ns - self._last_flush_ns >= self._flush_period_ns:
+            self.flush()
+            self._last_flush_ns = t_ns
+
+    def flush(self) -> None:
+        """Close the pending MCAP chunk and flush it to disk (crash safety)."""
+        storage = self._writer.storage
+        if storage is not None and storage.chunk.bio.tell():
+            storage.close_chunk()
+            storage.bio.flush()
+
+    def close(self) -> None:
+        """Finish the bag: MCAP summary, footer and metadata.yaml."""
+        if self._writer.storage is not None:
+            self._writer.close()
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass
+class BagMessage:
+    """One stored message: topic, ROS 2 type name, receive time (ns), CDR bytes."""
+
+    topic: str
+    msgtype: str
+    t_ns: int
+    data: bytes
+
+    def decode(self) -> object:
+        """Deserialise with the stock Jazzy typestore (fields as in the .msg)."""
+        return TYPESTORE.deserialize_cdr(self.data, self.msgtype)
+
+
+@dataclass
+class BagContents:
+    """All messages of a bag in receive-time order, and how complete the bag was."""
+
+    path: Path
+    messages: list[BagMessage]
+    truncated: bool
+    problem: str = ''
+    topics: dict[str, str] = field(default_factory=dict)
+
+    def by_topic(self, topic: str) -> list[BagMessage]:
+        """Messages of one topic."""
+        return [m for m in self.messages if m.topic == topic]
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last message, seconds."""
+        if not self.messages:
+            return 0.0
+        return (self.messages[-1].t_ns - self.messages[0].t_ns) * 1e-9
+
+
+def _mcap_file(path: Path) -> Path:
+    files = sorted(path.glob('*.mcap')) if path.is_dir() else [path]
+    if not files or not files[0].exists():
+        raise BagError(f'{path}: no .mcap file found')
+    return files[0]
+
+
+def _read_stream(mcap_path: Path) -> tuple[list[BagMessage], dict[str, str], str]:
+    """Read every complete message with the mcap stream reader, stopping at a cut."""
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+
+    messages: list[BagMessage] = []
+    topics: dict[str, str] = {}
+    problem = ''
+    with mcap_path.open('rb') as stream:
+        reader = NonSeekingReader(stream, validate_crcs=False)
+        try:
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
+                name = schema.name if schema is not None else ''
+                topics[channel.topic] = name
+                messages.append(BagMessage(channel.topic, name, message.log_time,
+                                           bytes(message.data)))
+        except (McapError, EOFError, ValueError, OSError) as exc:
+            problem = f'stopped at a damaged or cut record ({type(exc).__name__}: {exc})'
+        except Exception as exc:  # noqa: BLE001 - a cut file can fail anywhere in parsing
+            problem = f'stopped at a damaged or cut record ({type(exc).__name__}: {exc})'
+    messages.sort(key=lambda m: m.t_ns)
+    return messages, topics, problem
+
+
+def open_bag(path: str | Path) -> BagContents:
+    """Read a bag; a truncated one is read up to the cut and flagged ``truncated``."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f'{path}: no such bag')
+    if path.is_dir() and (path / 'metadata.yaml').exists():
+        try:
+            with Reader(path) as reader:
+                topics = {c.topic: c.msgtype for c in reader.connections}
+                messages = [BagMessage(c.topic, c.msgtype, t, bytes(raw))
+                            for c, t, raw in reader.messages()]
+            return BagContents(path, messages, truncated=False, topics=topics)
+        except Exception as exc:  # noqa: BLE001 - fall back to the tolerant reader
+            fallback = f'rosbags could not read it ({type(exc).__name__}: {exc}); '
+    else:
+        fallback = 'metadata.yaml missing (the recorder did not close the bag); '
+    messages, topics, problem = _read_stream(_mcap_file(path))
+    return BagContents(path, messages, truncated=True,
+                       problem=(fallback + (problem or 'read to the end of the file')),
+                       topics=topics)
+
+
+def recover_bag(path: str | Path, out: str | Path) -> BagContents:
+    """Write the readable part of a (truncated) bag into a new complete bag at ``out``."""
+    contents = open_bag(path)
+    with BagWriter(out) as writer:
+        for msg in contents.messages:
+            writer.write(msg.topic, msg.msgtype, msg.t_ns, msg.data)
+    return contents
+
+
+def iter_decoded(contents: BagContents, topic: str) -> Iterator[tuple[int, object]]:
+    """(receive time ns, decoded message) for one topic."""
+    for msg in contents.by_topic(topic):
+        yield msg.t_ns, msg.decode()

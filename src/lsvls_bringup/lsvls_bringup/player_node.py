@@ -1,0 +1,108 @@
+"""Plays a rosbag2 back into the graph with its original timing.
+
+Options (parameters): ``rate`` (time factor), ``start_offset`` (s skipped from the
+start), ``loop``, ``topics`` (selection; all by default), ``publish_clock`` (publish
+/clock from the bag time, for use_sim_time consumers), ``remap_prefix`` (publish
+under a prefix, e.g. /replay, so that a live graph is not disturbed). Messages
+are published as the stored CDR bytes. A truncated bag plays up to the cut.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from lsvls_bringup.bag import open_bag
+from lsvls_bringup.recorder_node import message_class
+from lsvls_ros.conversions import seconds_to_stamp
+from lsvls_ros.params import declare_parameters, ParamSpec
+from lsvls_ros.runner import run_node
+
+LATCHED_TOPIC_SUFFIXES = ('/camera_info', '/enable', '/camera_scheduler/active', '/helix')
+
+PARAMETERS = (
+    ParamSpec('bag_path', '', 'bag directory to play'),
+    ParamSpec('rate', 1.0, 'playback time factor', '-', minimum=0.01, maximum=1000.0),
+    ParamSpec('start_offset', 0.0, 'bag time skipped from the start', 's', minimum=0.0),
+    ParamSpec('loop', False, 'restart at the end'),
+    ParamSpec('topics', [''], 'topics to play; [""] plays all'),
+    ParamSpec('publish_clock', False, 'publish /clock from the bag time'),
+    ParamSpec('remap_prefix', '', 'prefix added to every played topic, e.g. /replay'),
+    ParamSpec('exit_at_end', True, 'shut the node down when the bag is played (no loop)'),
+)
+
+
+class BagPlayer(Node):
+    """Publishes a bag's messages at their recorded times (scaled by ``rate``)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('bag_player', **kwargs)
+        self.params = declare_parameters(self, PARAMETERS)
+        contents = open_bag(self.params['bag_path'])
+        if contents.truncated:
+            self.get_logger().warning(f'truncated bag: {contents.problem}; playing the '
+                                      f'{len(contents.messages)} readable messages')
+        selection = {t for t in self.params['topics'] if t}
+        self._messages = [m for m in contents.messages
+                          if (not selection or m.topic in selection)]
+        if self._messages:
+            t0 = self._messages[0].t_ns + int(self.params['start_offset'] * 1e9)
+            self._messages = [m for m in self._messages if m.t_ns >= t0]
+        self._pubs = {}
+        prefix = self.params['remap_prefix'].rstrip('/')
+        for msg in self._messages:
+            if msg.topic in self._pubs:
+                continue
+            latched = msg.topic.endswith(LATCHED_TOPIC_SUFFIXES)
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                         else DurabilityPolicy.VOLATILE))
+            self._pubs[msg.topic] = self.create_publisher(message_class(msg.msgtype),
+                                                          prefix + msg.topic, qos)
+        self._clock_pub = (self.create_publisher(Clock, '/clock', 10)
+                           if self.params['publish_clock'] else None)
+        self._index = 0
+        self.finished = not self._messages
+        self._restart()
+        self.create_timer(0.001, self._tick)
+
+    def _restart(self) -> None:
+        self._index = 0
+        self._wall0 = time.monotonic()
+        self._bag0 = self._messages[0].t_ns if self._messages else 0
+
+    def _tick(self) -> None:
+        if self.finished:
+            return
+        bag_now = self._bag0 + (time.monotonic() - self._wall0) * self.params['rate'] * 1e9
+        while self._index < len(self._messages) and self._messages[self._index].t_ns <= bag_now:
+            msg = self._messages[self._index]
+            self._pubs[msg.topic].publish(msg.data)
+            self._index += 1
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=seconds_to_stamp(bag_now * 1e-9)))
+        if self._index >= len(self._messages):
+            if self.params['loop']:
+                self._restart()
+            else:
+                self.finished = True
+                self.get_logger().info(f'played {len(self._messages)} messages')
+                if self.params['exit_at_end']:
+                    raise SystemExit(0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m lsvls_bringup.player_node --ros-args -p bag_path:=...``."""
+    try:
+        return run_node(BagPlayer, executable='player', summary=__doc__.splitlines()[0],
+                        specs=PARAMETERS, argv=argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

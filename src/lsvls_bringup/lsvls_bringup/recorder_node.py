@@ -1,0 +1,106 @@
+"""Records topics into a rosbag2 (MCAP) as raw CDR, without re-serialising.
+
+Like ``ros2 bag record``: it discovers the listed topics (or all of them), matches
+each publisher's QoS (reliability, durability), stores the offered QoS in the
+bag's metadata, and stamps each message with its receive time on the node
+clock (sim time when use_sim_time is set). Ctrl-C closes the bag; a kill leaves
+a bag readable up to the last flush (see ``lsvls_bringup.bag``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from lsvls_bringup.bag import BagWriter, make_qos
+from lsvls_ros.diagnostics import DiagnosticsReporter
+from lsvls_ros.params import declare_parameters, ParamSpec
+from lsvls_ros.runner import run_node
+
+PARAMETERS = (
+    ParamSpec('bag_path', 'out/lsvls_bag', 'directory of the new bag (must not exist)'),
+    ParamSpec('topics', [''], 'topics to record; [""] records every topic discovered'),
+    ParamSpec('exclude', ['/rosout', '/parameter_events'], 'topics never recorded'),
+    ParamSpec('discovery_period', 0.2, 'how often the graph is searched for new topics', 's',
+              minimum=0.01, maximum=10.0),
+    ParamSpec('flush_period', 0.5, 'bag flush period (crash safety)', 's', minimum=0.05,
+              maximum=60.0),
+)
+
+
+def message_class(type_name: str) -> type:
+    """'nav_msgs/msg/Odometry' -> the rclpy message class."""
+    package, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+class BagRecorder(Node):
+    """Subscribes raw to topics and writes them into a bag."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('bag_recorder', **kwargs)
+        self.params = declare_parameters(self, PARAMETERS)
+        wanted = [t for t in self.params['topics'] if t]
+        self._wanted = set(wanted) if wanted else None
+        self._exclude = set(self.params['exclude'])
+        self._writer = BagWriter(self.params['bag_path'],
+                                 flush_period_s=self.params['flush_period'])
+        self._subs: dict[str, object] = {}
+        self.diagnostics = DiagnosticsReporter(self, 'recorder')
+        self.create_timer(self.params['discovery_period'], self._discover)
+        self._discover()
+        self.get_logger().info(f'recording into {self.params["bag_path"]}')
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._exclude:
+                continue
+            if self._wanted is not None and topic not in self._wanted:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            type_name = types[0]
+            try:
+                cls = message_class(type_name)
+            except (ImportError, AttributeError, ValueError):
+                self.diagnostics.count('unknown_type_topics')
+                continue
+            reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+                           for i in infos)
+            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                          for i in infos)
+            qos = QoSProfile(depth=1000,
+                             reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                          else ReliabilityPolicy.BEST_EFFORT),
+                             durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                         else DurabilityPolicy.VOLATILE))
+            self._writer.add_topic(topic, type_name,
+                                   make_qos(reliable=reliable, transient_local=latched))
+            self._subs[topic] = self.create_subscription(
+                cls, topic, self._make_callback(topic, type_name), qos, raw=True)
+            self.diagnostics.set_value('topics', len(self._subs))
+
+    def _make_callback(self, topic: str, type_name: str):
+        def callback(data: bytes) -> None:
+            self._writer.write(topic, type_name, self.get_clock().now().nanoseconds, data)
+            self.diagnostics.count('messages')
+        return callback
+
+    def destroy_node(self) -> None:
+        """Close the bag, then the node."""
+        self._writer.close()
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m lsvls_bringup.recorder_node --ros-args -p bag_path:=...``."""
+    return run_node(BagRecorder, executable='recorder', summary=__doc__.splitlines()[0],
+                    specs=PARAMETERS, argv=argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
