@@ -23,7 +23,7 @@ def params_dir() -> Path:
             share = Path(get_package_share_directory('lsvls_bringup')) / 'params'
             if share.is_dir():
                 return share
-        except PackageNotFoundError:
+        except (PackageNotFoundError, OSError):  # not installed, or no AMENT_PREFIX_PATH
             pass
     except ImportError:  # pragma: no cover - ament_index ships with rclpy
         pass
