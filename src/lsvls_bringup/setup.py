@@ -14,6 +14,7 @@ setup(
          ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'params'), glob.glob('params/*.yaml')),
+        (os.path.join('share', package_name, 'launch'), glob.glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -24,7 +25,11 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-
+            'lsvls = lsvls_bringup.main:main',
+            'recorder = lsvls_bringup.recorder_node:main',
+            'player = lsvls_bringup.player_node:main',
+            'report = lsvls_bringup.report:main',
+            'offline = lsvls_bringup.offline:main',
         ],
     },
 )

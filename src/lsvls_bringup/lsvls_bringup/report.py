@@ -249,6 +249,35 @@ def _figures(out: Path, site: Site, truth: Series, est: Series, sched: list) -> 
     return names
 
 
+#: Accuracy goals of the default scenario (amplitude-normalised mean relative errors, %).
+GOAL_RELATIVE_ERROR_PCT = {'x': 0.5, 'y': 0.5, 'theta': 0.5, 'v_x': 2.0, 'v_y': 2.0, 'w': 5.0}
+GOAL_POSITION_RMSE_M = 0.005
+
+
+def goal_results(report: RunReport) -> list[tuple[str, float, float, bool]]:
+    """(goal, measured, bound, met) for every accuracy goal."""
+    rows = []
+    for name, bound in GOAL_RELATIVE_ERROR_PCT.items():
+        value = report.metrics[name].amplitude_relative_pct
+        rows.append((f'mean relative error {name} < {bound} %', value, bound, value < bound))
+    for name in SIGNALS:
+        m = report.metrics[name]
+        rows.append((f'ANOVA {name}: F < F critical', m.anova_f, m.anova_f_critical,
+                     m.anova_passes))
+    rows.append(('position RMSE <= 5 mm', report.position_rmse_m * 1000.0,
+                 GOAL_POSITION_RMSE_M * 1000.0, report.position_rmse_m <= GOAL_POSITION_RMSE_M))
+    return rows
+
+
+def goals_table(report: RunReport) -> str:
+    """Markdown table of the goals: measured, bound, met or missed by how much."""
+    lines = ['| goal | measured | bound | verdict |', '|---|---|---|---|']
+    for goal, value, bound, met in goal_results(report):
+        verdict = 'met' if met else f'MISSED by {value - bound:.3g}'
+        lines.append(f'| {goal} | {value:.4g} | {bound:.4g} | {verdict} |')
+    return '\n'.join(lines)
+
+
 def comparison_table(report: RunReport, label: str = 'this run') -> str:
     """Markdown table 'paper | this run' for every number the paper gives."""
     lines = [f'| quantity | paper | {label} |', '|---|---|---|']
@@ -285,6 +314,7 @@ def write_report(report: RunReport, truth: Series, est: Series, sched: list, sit
     if report.truncated:
         md += ['', f'**Truncated bag**: {report.problem}. The readable part is evaluated.']
     md += ['', '## Paper vs this run', '', comparison_table(report), '',
+           '## Accuracy goals', '', goals_table(report), '',
            '## Errors (estimate − truth at the odometry stamps)', '',
            '| signal | RMSE | mean abs | bias | rel. (amplitude) | rel. (pointwise) | '
            'skipped near 0 |', '|---|---|---|---|---|---|---|']

@@ -1,0 +1,224 @@
+"""The main job: run the whole simulated LSVLS graph, record a bag, write the report.
+
+Starts the simulator, 16 simulated Wiimote drivers, frame_sync, the triangulator,
+the EKF (and a second EKF with the paper's noise preset on the same
+measurements), the camera scheduler, the winder controller and a bag recorder;
+waits until /winder/odom flows; runs for ``--laps`` laps of the route; stops
+every node with Ctrl-C semantics; evaluates the bag; prints the report path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+import os
+from pathlib import Path
+import random
+import sys
+import time
+
+from lsvls_bringup.bringup import parse_params_overrides, ProcessGraph
+from lsvls_bringup.graph import build_graph, NodeSpec
+from lsvls_core.config import ConfigError
+from lsvls_core.rig import load_site
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """Command line of the main job."""
+    parser = argparse.ArgumentParser(
+        prog='lsvls', description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument('--laps', type=float, default=2.0, help='laps of the route to run')
+    parser.add_argument('--out', type=Path, default=Path('out'),
+                        help='output directory (bag, logs, report)')
+    parser.add_argument('--rig', default='', help='rig file (default: params/rig.yaml)')
+    parser.add_argument('--preset', choices=('tuned', 'paper'), default='tuned',
+                        help='EKF noise preset of /winder/odom')
+    parser.add_argument('--policy', choices=('footprint', 'sector'), default='footprint',
+                        help='camera scheduler policy')
+    parser.add_argument('--params-file', action='append', default=[], metavar='NODE=FILE',
+                        help='extra ros__parameters file for a node (name or full name); '
+                             'repeatable, applied after the defaults')
+    parser.add_argument('--startup-timeout', type=float, default=90.0,
+                        help='seconds to wait for /winder/odom')
+    parser.add_argument('--no-report', action='store_true', help='record only')
+    parser.add_argument('--quiet', action='store_true', help='no progress display')
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.laps) and args.laps > 0):
+        parser.error('--laps must be a positive number')
+    return args
+
+
+class Progress:
+    """Live view of the run: a private rclpy node subscribing odom, truth and the awake set."""
+
+    def __init__(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
+
+        self._rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('lsvls_progress', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.odom = None
+        self.truth = None
+        self.odom_count = 0
+        self.awake = ''
+        self.node.create_subscription(Odometry, '/winder/odom', self._on_odom, RELIABLE_QOS)
+        self.node.create_subscription(Odometry, '/winder/ground_truth', self._on_truth,
+                                      RELIABLE_QOS)
+        self.node.create_subscription(DiagnosticArray, '/camera_scheduler/active',
+                                      self._on_active, LATCHED_QOS)
+
+    def _on_odom(self, msg) -> None:
+        self.odom = msg
+        self.odom_count += 1
+
+    def _on_truth(self, msg) -> None:
+        self.truth = msg
+
+    def _on_active(self, msg) -> None:
+        for status in msg.status:
+            for kv in status.values:
+                if kv.key == 'awake':
+                    self.awake = kv.value
+
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for ``seconds`` of wall time."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+
+    def line(self) -> str:
+        """One status line."""
+        err = ''
+        if self.odom is not None and self.truth is not None:
+            dx = self.odom.pose.pose.position.x - self.truth.pose.pose.position.x
+            dy = self.odom.pose.pose.position.y - self.truth.pose.pose.position.y
+            err = f'  |odom-truth| {1000 * math.hypot(dx, dy):6.1f} mm'
+        return f'odom msgs {self.odom_count:6d}  awake [{self.awake}]{err}'
+
+    def close(self) -> None:
+        """Shut the private context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.context)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the job; returns the exit code."""
+    from lsvls_ros.site import default_rig_file, params_dir
+
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
+    rig_file = args.rig or default_rig_file()
+    try:
+        site = load_site(rig_file)
+        overrides = parse_params_overrides(args.params_file)
+    except (ConfigError, ValueError) as exc:
+        print(f'lsvls: error: {exc}', file=sys.stderr)
+        return 2
+    stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
+    out = args.out.resolve()
+    bag_path = out / f'bag_{stamp}'
+    nodes = build_graph(site, rig_file=args.rig, ekf_preset=args.preset,
+                        scheduler_policy=args.policy)
+    recorder = NodeSpec('bag_recorder', 'lsvls_bringup', 'recorder',
+                        'lsvls_bringup.recorder_node', parameters={'bag_path': str(bag_path)})
+    try:
+        graph = ProcessGraph([recorder] + nodes, params_dir=params_dir(),
+                             log_dir=out / f'logs_{stamp}', overrides=overrides)
+    except ValueError as exc:
+        print(f'lsvls: error: {exc}', file=sys.stderr)
+        return 2
+    print(f'lsvls: starting {len(graph.nodes)} nodes (ROS_DOMAIN_ID='
+          f'{os.environ["ROS_DOMAIN_ID"]}, logs in {graph.log_dir})', flush=True)
+    graph.start()
+    progress = Progress()
+    code = 0
+    try:
+        started = time.monotonic()
+        while progress.odom_count == 0:
+            progress.spin_for(0.2)
+            dead = graph.failed()
+            if dead or time.monotonic() - started > args.startup_timeout:
+                for node in dead:
+                    print(f'lsvls: node {node.spec.fqn} exited with code '
+                          f'{node.process.returncode}:\n{graph.tail(node)}', file=sys.stderr)
+                if not dead:
+                    print(f'lsvls: no /winder/odom after {args.startup_timeout:.0f} s',
+                          file=sys.stderr)
+                return 1
+        duration = args.laps * site.route.lap_period + 1.0
+        print(f'lsvls: odometry flowing after {time.monotonic() - started:.1f} s; running '
+              f'{args.laps:g} laps ({duration:.1f} s)', flush=True)
+        t_run = time.monotonic()
+        while (elapsed := time.monotonic() - t_run) < duration:
+            progress.spin_for(0.5)
+            if not args.quiet:
+                lap = elapsed / site.route.lap_period
+                sys.stdout.write(f'\r  t {elapsed:5.1f}/{duration:.0f} s  lap {lap:4.2f}  '
+                                 f'{progress.line()}   ')
+                sys.stdout.flush()
+            dead = graph.failed()
+            if dead:
+                for node in dead:
+                    print(f'\nlsvls: node {node.spec.fqn} exited with code '
+                          f'{node.process.returncode}:\n{graph.tail(node)}', file=sys.stderr)
+                code = 1
+                break
+        print()
+    except KeyboardInterrupt:
+        print('\nlsvls: interrupted; stopping the graph')
+        code = 130
+    finally:
+        progress.close()
+        codes = graph.stop()
+        bad = {k: v for k, v in codes.items() if v not in (0, -2, 130)}
+        if bad:
+            print(f'lsvls: nodes that did not stop cleanly: {bad}', file=sys.stderr)
+    print(f'lsvls: bag {bag_path}')
+    if args.no_report or code == 130:
+        return code
+    return max(code, write_reports(bag_path, site, out / 'report'))
+
+
+def write_reports(bag_path: Path, site, out: Path) -> int:
+    """Evaluate the bag (tuned and paper EKF) and write the report."""
+    from lsvls_bringup.bag import open_bag
+    from lsvls_bringup.report import comparison_table, evaluate, goals_table, write_report
+
+    contents = open_bag(bag_path)
+    try:
+        report, truth, est, sched = evaluate(contents, site)
+    except ValueError as exc:
+        print(f'lsvls: cannot evaluate: {exc}', file=sys.stderr)
+        return 1
+    extra = ''
+    if contents.by_topic('/winder/odom_paper'):
+        paper, *_ = evaluate(contents, site, odom_topic='/winder/odom_paper')
+        extra = ("## The paper's EKF noise preset on the same measurements "
+                 '(/winder/odom_paper)\n\n' + comparison_table(paper, 'paper preset, this run')
+                 + '\n\n' + goals_table(paper) + '\n\n'
+                 f'Position RMSE (xy): {1000 * paper.position_rmse_m:.2f} mm')
+    path = write_report(report, truth, est, sched, site, out, extra_sections=extra)
+    print(comparison_table(report))
+    print(f'\nlsvls: report {path}')
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point (``ros2 run lsvls_bringup lsvls`` / ``python -m lsvls_bringup.main``)."""
+    return run(parse_args(argv))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
