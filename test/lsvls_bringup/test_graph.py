@@ -1,0 +1,88 @@
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from lsvls_bringup.bringup import parse_params_overrides, ProcessGraph
+from lsvls_bringup.graph import build_graph, emit_launch
+from lsvls_core.rig import load_site
+from lsvls_ros.site import default_rig_file, params_dir
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope='module')
+def nodes():
+    return build_graph(load_site(default_rig_file()))
+
+
+def test_graph_has_every_node(nodes):
+    names = [n.fqn for n in nodes]
+    assert len([n for n in names if n.endswith('/wiimote_driver')]) == 16
+    for fqn in ('/winder_sim', '/frame_sync', '/triangulator', '/ekf_tracker',
+                '/camera_scheduler', '/winder_controller'):
+        assert fqn in names
+    assert len(set(names)) == len(names)
+
+
+def test_every_params_file_exists(nodes):
+    for spec in nodes:
+        for name in spec.params_files:
+            assert (params_dir() / name).is_file(), f'{spec.fqn}: params/{name} missing'
+
+
+def test_launch_file_matches_graph(nodes):
+    launch = ROOT / 'src/lsvls_bringup/launch/lsvls.launch.py'
+    assert launch.read_text() == emit_launch(nodes), (
+        'regenerate with: python -m lsvls_bringup.graph --emit-launch > ' + str(launch))
+
+
+def test_params_override_parsing(tmp_path):
+    f = tmp_path / 'x.yaml'
+    f.write_text('ekf_tracker:\n  ros__parameters: {}\n')
+    assert parse_params_overrides([f'ekf_tracker={f}']) == {'ekf_tracker': (str(f),)}
+    with pytest.raises(ValueError, match='NODE=FILE'):
+        parse_params_overrides(['nonsense'])
+    with pytest.raises(ValueError, match='no such file'):
+        parse_params_overrides(['ekf_tracker=/nonexistent.yaml'])
+
+
+def test_unknown_override_node(nodes, tmp_path):
+    with pytest.raises(ValueError, match='unknown node'):
+        ProcessGraph(nodes, params_dir=params_dir(), log_dir=tmp_path,
+                     overrides={'no_such_node': ('x',)})
+
+
+@pytest.mark.slow
+def test_colcon_build_installs_executables(tmp_path):
+    colcon = shutil.which('colcon') or str(Path(sys.executable).parent / 'colcon')
+    result = subprocess.run(
+        [colcon, '--log-base', str(tmp_path / 'log'), 'build', '--base-paths', str(ROOT / 'src'),
+         '--build-base', str(tmp_path / 'build'), '--install-base', str(tmp_path / 'install')],
+        cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    install = tmp_path / 'install'
+    expected = {
+        'wiimote_driver': ['wiimote_driver'],
+        'triangulation': ['frame_sync', 'triangulator'],
+        'ekf_tracker': ['ekf_tracker'],
+        'camera_scheduler': ['camera_scheduler'],
+        'winder_controller': ['winder_controller', 'winder_sim'],
+        'lsvls_bringup': ['lsvls', 'recorder', 'player', 'report', 'offline'],
+    }
+    for package, executables in expected.items():
+        for exe in executables:
+            assert (install / package / 'lib' / package / exe).is_file(), f'{package}/{exe}'
+    share = install / 'lsvls_bringup' / 'share' / 'lsvls_bringup'
+    assert (share / 'params' / 'rig.yaml').is_file()
+    assert (share / 'launch' / 'lsvls.launch.py').is_file()
+    # `ros2 run wiimote_driver wiimote_driver --help` equivalent, from the install tree only.
+    env_cmd = (f'. {install}/setup.bash && '
+               f'{sys.executable} {install}/wiimote_driver/lib/wiimote_driver/wiimote_driver '
+               f'--help')
+    run = subprocess.run(['bash', '-c', env_cmd], capture_output=True, text=True, timeout=120,
+                         env={'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)})
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert 'camera_id' in run.stdout
