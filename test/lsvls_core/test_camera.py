@@ -2,13 +2,14 @@ import math
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
+import numpy as np
+import pytest
+
 from lsvls_core.camera import focal_lengths_from_fov, PinholeCamera, rotation_look_at
 from lsvls_core.config import ConfigError
 from lsvls_core.markers import MarkerLayout, pose_from_markers, pose_jacobian
 from lsvls_core.rig import load_site, site_from_dict, site_to_dict
 from lsvls_core.rig_design import route_coverage
-import numpy as np
-import pytest
 
 RIG = 'params/rig.yaml'
 

@@ -10,10 +10,11 @@ import math
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point32, PolygonStamped, Quaternion
-from lsvls_core.camera import PinholeCamera
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import CameraInfo
+
+from lsvls_core.camera import PinholeCamera
 
 
 def seconds_to_stamp(seconds: float) -> Time:

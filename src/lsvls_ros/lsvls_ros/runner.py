@@ -5,11 +5,11 @@ from __future__ import annotations
 import sys
 from typing import Callable, Sequence
 
-from lsvls_core.config import ConfigError
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from lsvls_core.config import ConfigError
 from lsvls_ros.params import describe_parameters, ParameterError, ParamSpec
 
 
