@@ -1,0 +1,464 @@
+"""Simulated Wiimote IR camera (ROS-free).
+
+A ``SimulatedWiimote`` projects the winder's three IR markers through a
+``PinholeCamera`` and produces the frames a real Wiimote would deliver to the
+host, at 100 Hz on the camera's own free-running clock.
+
+Time model (all times float seconds on the *true* time axis, i.e. the clock the
+truth provider and the caller's ``t_now`` use)::
+
+    capture_k = t0 + phase + k * period * (1 + drift_ppm * 1e-6)      k = 0, 1, 2, ...
+    latency_k = max(latency_min, latency_mean + N(0, latency_jitter))  transport (Bluetooth)
+    arrival_k = max(capture_k + latency_k, arrival_{k-1})              FIFO link: no overtaking
+    stamp_k   = capture_k + clock_offset + (arrival_k - capture_k - nominal_latency)
+              = arrival_k + clock_offset - nominal_latency
+
+``stamp_k`` is what a host gets that stamps each report at receipt (on a clock
+that is ``clock_offset`` ahead of true time; the offset also stands for a
+per-camera constant link delay the host does not know) and subtracts the nominal
+latency it assumes. ``capture_k`` is kept in the ``Frame`` for evaluation only.
+
+Image model per frame (in this order, each with its parameter in ``SimParams``):
+projection of the markers visible to the truth provider; Gaussian pixel noise;
+optional per-blob misses; optional ghost (reflection) blobs; rounding to the
+integer pixels the Wiimote reports; out-of-frame clipping (only 0..1023 x 0..767
+survive); blob size from distance (0..15); the 4-blob cap (the 4 largest blobs
+are kept); slot order (optionally shuffled: slot order carries no marker
+identity on the real camera); whole-frame dropouts.
+
+Randomness: every frame draws from its own generator seeded by
+``(seed, camera_id, k)``, so a camera's output does not depend on how often the
+caller polls. The camera's clock (phase, drift, offset) is drawn from
+``(seed, camera_id)`` when ``SimParams`` leaves it unset.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_left
+from collections import deque
+from dataclasses import dataclass
+import math
+from typing import Callable
+
+import numpy as np
+
+from lsvls_core.camera import PinholeCamera, WIIMOTE_MAX_BLOBS, WIIMOTE_RATE_HZ
+from lsvls_core.markers import MarkerLayout
+from lsvls_core.route import CircularRoute
+
+#: A truth provider: true time (s) -> (3, 3) world marker rows p1, p2, p3 (m), or None
+#: when the winder's pose is not known at that time (then the frame has no blobs).
+TruthProvider = Callable[[float], np.ndarray | None]
+
+#: Largest blob size the extended IR format can carry (4 bits).
+MAX_BLOB_SIZE = 15
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Parameters of the simulated camera; defaults and their sources in docs/wiimote_driver.md.
+
+    Attributes (units in brackets)
+    ------------------------------
+    rate_hz : [Hz] nominal frame rate; 100 Hz is the paper's (section 2.1).
+    phase_s : [s] capture time of frame 0 after ``t0``; None = uniform in [0, period) from seed.
+    drift_ppm : [ppm] camera clock rate error; None = N(0, drift_sigma_ppm) from seed.
+    drift_sigma_ppm : [ppm] spread of the seeded drift (assumption: 20 ppm crystal).
+    clock_offset_s : [s] constant error of the published stamps; None = N(0, clock_offset_sigma_s).
+    clock_offset_sigma_s : [s] spread of the seeded offset (assumption: 2 ms).
+    pixel_noise_px : [px] std of the Gaussian noise on u and v before rounding (assumption 0.5).
+    quantize : round to integer pixels as the Wiimote reports them (real camera: always).
+    blob_size_at_1m : [-] blob size of a marker 1 m away; size = that / depth, clipped to
+        1..15 (assumption 8: 3.2 m gives 2-3, as a small IR LED does on a Wiimote).
+    blob_miss_prob : [-] probability that one visible marker is not detected in a frame.
+    ghost_prob : [-] probability of one spurious (reflection) blob per frame, uniform in the image.
+    dropout_prob : [-] probability that a whole frame is lost (assumption 1 %, Bluetooth).
+    latency_mean_s : [s] mean transport latency capture -> host (assumption 10 ms).
+    latency_jitter_s : [s] std of the latency (assumption 2 ms).
+    latency_min_s : [s] lower bound of the latency (1 ms).
+    nominal_latency_s : [s] latency the host subtracts; None = latency_mean_s.
+    wake_delay_s : [s] from the enable command to the earliest capture (assumption 80 ms: the
+        eight acknowledged writes of the IR enable sequence at ~10 ms each).
+    shuffle_blobs : shuffle the slot order of each frame.
+    """
+
+    rate_hz: float = WIIMOTE_RATE_HZ
+    phase_s: float | None = None
+    drift_ppm: float | None = None
+    drift_sigma_ppm: float = 20.0
+    clock_offset_s: float | None = None
+    clock_offset_sigma_s: float = 0.002
+    pixel_noise_px: float = 0.5
+    quantize: bool = True
+    blob_size_at_1m: float = 8.0
+    blob_miss_prob: float = 0.0
+    ghost_prob: float = 0.0
+    dropout_prob: float = 0.01
+    latency_mean_s: float = 0.010
+    latency_jitter_s: float = 0.002
+    latency_min_s: float = 0.001
+    nominal_latency_s: float | None = None
+    wake_delay_s: float = 0.080
+    shuffle_blobs: bool = True
+
+    def __post_init__(self) -> None:
+        def check(name: str, lo: float, hi: float = math.inf) -> None:
+            value = getattr(self, name)
+            if value is None:
+                return
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or not lo <= value <= hi:
+                raise ValueError(f'SimParams.{name} must be a finite number in [{lo}, {hi}], '
+                                 f'got {value!r}')
+        check('rate_hz', 1e-3, 1e4)
+        check('drift_ppm', -1e5, 1e5)
+        check('drift_sigma_ppm', 0.0, 1e5)
+        check('clock_offset_s', -10.0, 10.0)
+        check('clock_offset_sigma_s', 0.0, 10.0)
+        check('pixel_noise_px', 0.0, 1000.0)
+        check('blob_size_at_1m', 0.0, 1e6)
+        for name in ('blob_miss_prob', 'ghost_prob', 'dropout_prob'):
+            check(name, 0.0, 1.0)
+        check('latency_mean_s', 0.0, 10.0)
+        check('latency_jitter_s', 0.0, 10.0)
+        check('latency_min_s', 0.0, 10.0)
+        check('nominal_latency_s', 0.0, 10.0)
+        check('wake_delay_s', 0.0, 100.0)
+        check('phase_s', 0.0, 1.0 / self.rate_hz if math.isfinite(self.rate_hz) else 0.0)
+
+    @property
+    def period_s(self) -> float:
+        """Nominal frame period (s)."""
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera frame as delivered to the host.
+
+    Attributes
+    ----------
+    camera_id : int
+    index : int, frame counter k on the camera's clock (-1 when unknown, hid backend)
+    stamp : float, s, the driver's estimate of the capture time (published as header.stamp)
+    capture_time : float, s, true capture time (sim only; NaN on hardware)
+    arrival_time : float, s, time the host received the report
+    blobs : (K, 3) float64, K in 0..4, rows (u px, v px, size); integer-valued on hardware
+    """
+
+    camera_id: int
+    index: int
+    stamp: float
+    capture_time: float
+    arrival_time: float
+    blobs: np.ndarray
+
+
+@dataclass
+class SimStats:
+    """Counters of a SimulatedWiimote (frames and blobs)."""
+
+    captured: int = 0
+    delivered: int = 0
+    dropped: int = 0
+    asleep_skipped: int = 0
+    no_truth: int = 0
+    blobs_clipped: int = 0
+    blobs_capped: int = 0
+    blobs_missed: int = 0
+    ghosts: int = 0
+
+
+def blob_size_from_depth(depth_m: np.ndarray, size_at_1m: float) -> np.ndarray:
+    """(N,) blob sizes 1..15 (float, integer-valued) for depths in metres along the axis."""
+    depth_m = np.maximum(np.asarray(depth_m, dtype=float), 1e-6)
+    return np.clip(np.round(size_at_1m / depth_m), 1.0, float(MAX_BLOB_SIZE))
+
+
+def render_blobs(camera: PinholeCamera, markers_world: np.ndarray | None, params: SimParams,
+                 rng: np.random.Generator, stats: SimStats | None = None) -> np.ndarray:
+    """The blobs one frame of ``camera`` reports for the given marker positions.
+
+    ``markers_world``: (M, 3) world points (m) or None. Returns (K, 3) float64 rows
+    (u px, v px, size), K <= 4, after noise, misses, ghosts, rounding, clipping,
+    size and cap (see the module doc). Draws from ``rng`` in a fixed order.
+    """
+    stats = stats if stats is not None else SimStats()
+    rows: list[np.ndarray] = []
+    if markers_world is not None and len(markers_world):
+        markers_world = np.asarray(markers_world, dtype=float).reshape(-1, 3)
+        pixels = camera.project(markers_world)
+        depth = camera.to_optical(markers_world)[:, 2]
+        noise = rng.normal(0.0, 1.0, size=pixels.shape) * params.pixel_noise_px
+        miss = rng.random(len(pixels)) < params.blob_miss_prob
+        front = np.isfinite(pixels).all(axis=1)
+        pixels = pixels + noise
+        sizes = blob_size_from_depth(np.where(front, depth, 1.0), params.blob_size_at_1m)
+        stats.blobs_missed += int(np.count_nonzero(miss & front))
+        keep = front & ~miss
+        rows.append(np.column_stack([pixels[keep], sizes[keep]]))
+    ghost_draw = rng.random(3)
+    if ghost_draw[0] < params.ghost_prob:
+        stats.ghosts += 1
+        rows.append(np.array([[ghost_draw[1] * camera.width, ghost_draw[2] * camera.height,
+                               1.0 + float(rng.integers(0, 3))]]))
+    blobs = np.concatenate(rows) if rows else np.zeros((0, 3))
+    if params.quantize:
+        blobs[:, :2] = np.round(blobs[:, :2])
+        inside = ((blobs[:, 0] >= 0) & (blobs[:, 0] <= camera.width - 1)
+                  & (blobs[:, 1] >= 0) & (blobs[:, 1] <= camera.height - 1))
+    else:
+        inside = ((blobs[:, 0] >= 0) & (blobs[:, 0] < camera.width)
+                  & (blobs[:, 1] >= 0) & (blobs[:, 1] < camera.height))
+    stats.blobs_clipped += int(np.count_nonzero(~inside))
+    blobs = blobs[inside]
+    if len(blobs) > WIIMOTE_MAX_BLOBS:
+        stats.blobs_capped += len(blobs) - WIIMOTE_MAX_BLOBS
+        order = np.argsort(-blobs[:, 2], kind='stable')
+        blobs = blobs[np.sort(order[:WIIMOTE_MAX_BLOBS])]
+    if params.shuffle_blobs and len(blobs) > 1:
+        blobs = blobs[rng.permutation(len(blobs))]
+    return blobs
+
+
+class ScriptedTruth:
+    """Circular motion along ``route`` at its lap period: the stand-in for the winder simulator.
+
+    The pose at time t is ``route.state_at(t - epoch_s)``; all drivers that share the
+    epoch agree on where the winder is. Callable: t (s) -> (3, 3) world markers.
+    """
+
+    def __init__(self, route: CircularRoute, layout: MarkerLayout, epoch_s: float = 0.0
+                 ) -> None:
+        self.route = route
+        self.layout = layout
+        self.epoch_s = float(epoch_s)
+
+    def pose(self, t: float) -> np.ndarray:
+        """(x, y, z, yaw) at time t (m, rad)."""
+        return self.route.state_at(t - self.epoch_s)[:4]
+
+    def __call__(self, t: float) -> np.ndarray:
+        """(3, 3) world marker rows p1, p2, p3 at time t."""
+        x, y, z, yaw = self.pose(t)
+        return self.layout.world_points(x, y, z, yaw)
+
+
+class TruthBuffer:
+    """Ground-truth samples (t, x, y, z, yaw) interpolated at capture times.
+
+    Linear in x, y, z and in the unwrapped yaw. Before the first sample: None. After
+    the last sample the pose is extrapolated from the last two samples for at most
+    ``max_extrapolation_s``; beyond that None. Samples older than ``horizon_s``
+    behind the newest are discarded. Out-of-order samples older than the newest are
+    inserted in order; a non-finite sample is rejected (``rejected`` counts them).
+    """
+
+    def __init__(self, layout: MarkerLayout, horizon_s: float = 5.0,
+                 max_extrapolation_s: float = 0.1) -> None:
+        self.layout = layout
+        self.horizon_s = float(horizon_s)
+        self.max_extrapolation_s = float(max_extrapolation_s)
+        self._t: deque[float] = deque()
+        self._pose: deque[np.ndarray] = deque()
+        self.rejected = 0
+
+    def __len__(self) -> int:
+        """Number of stored samples."""
+        return len(self._t)
+
+    def add(self, t: float, x: float, y: float, z: float, yaw: float) -> bool:
+        """Store one sample; returns False (and counts it) when it is not finite."""
+        sample = np.array([x, y, z, yaw], dtype=float)
+        if not (math.isfinite(t) and np.isfinite(sample).all()):
+            self.rejected += 1
+            return False
+        if self._t and t <= self._t[-1]:
+            times = list(self._t)
+            i = bisect_left(times, t)
+            if i < len(times) and times[i] == t:
+                self._pose[i] = self._unwrap_to(sample, self._pose[i])
+                return True
+            ref = self._pose[min(i, len(times) - 1)]
+            self._t.insert(i, t)
+            self._pose.insert(i, self._unwrap_to(sample, ref))
+        else:
+            if self._pose:
+                sample = self._unwrap_to(sample, self._pose[-1])
+            self._t.append(t)
+            self._pose.append(sample)
+        while len(self._t) > 2 and self._t[-1] - self._t[0] > self.horizon_s:
+            self._t.popleft()
+            self._pose.popleft()
+        return True
+
+    @staticmethod
+    def _unwrap_to(sample: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        out = sample.copy()
+        out[3] = ref[3] + math.remainder(sample[3] - ref[3], 2.0 * math.pi)
+        return out
+
+    def pose(self, t: float) -> np.ndarray | None:
+        """Interpolated (x, y, z, yaw) at time t, or None (see the class doc)."""
+        if not self._t or t < self._t[0]:
+            return None
+        if len(self._t) == 1:
+            return self._pose[0].copy() if t - self._t[0] <= self.max_extrapolation_s \
+                else None
+        if t >= self._t[-1]:
+            if t - self._t[-1] > self.max_extrapolation_s:
+                return None
+            i = len(self._t) - 1
+        else:
+            i = bisect_left(self._t, t)
+            i = max(i, 1)
+        t0, t1 = self._t[i - 1], self._t[i]
+        p0, p1 = self._pose[i - 1], self._pose[i]
+        w = (t - t0) / (t1 - t0)
+        return p0 + w * (p1 - p0)
+
+    def __call__(self, t: float) -> np.ndarray | None:
+        """(3, 3) world markers at time t, or None."""
+        pose = self.pose(t)
+        if pose is None:
+            return None
+        return self.layout.world_points(*pose)
+
+
+class SimulatedWiimote:
+    """One simulated Wiimote IR camera (see the module doc for the model).
+
+    Parameters
+    ----------
+    camera : the camera model (pose, intrinsics, id)
+    truth : TruthProvider, t -> (3, 3) world markers or None
+    params : SimParams
+    seed : base seed; the camera's streams are seeded with (seed, camera_id, ...)
+    t0 : s, start of the camera's clock (frame 0 is captured at t0 + phase)
+    enabled : start awake (True: frames from t0 + phase on, no wake delay)
+    """
+
+    def __init__(self, camera: PinholeCamera, truth: TruthProvider,
+                 params: SimParams | None = None, *, seed: int = 0, t0: float = 0.0,
+                 enabled: bool = True) -> None:
+        self.camera = camera
+        self.truth = truth
+        self.params = params if params is not None else SimParams()
+        self.seed = int(seed)
+        self.t0 = float(t0)
+        clock_rng = np.random.default_rng([self.seed, camera.camera_id, 0x5EED])
+        draws = clock_rng.random(), clock_rng.normal(), clock_rng.normal()
+        p = self.params
+        self.phase_s = p.phase_s if p.phase_s is not None else draws[0] * p.period_s
+        self.drift_ppm = p.drift_ppm if p.drift_ppm is not None \
+            else draws[1] * p.drift_sigma_ppm
+        self.clock_offset_s = p.clock_offset_s if p.clock_offset_s is not None \
+            else draws[2] * p.clock_offset_sigma_s
+        self.nominal_latency_s = p.nominal_latency_s if p.nominal_latency_s is not None \
+            else p.latency_mean_s
+        self.actual_period_s = p.period_s * (1.0 + self.drift_ppm * 1e-6)
+        self.stats = SimStats()
+        self._next_k = 0
+        self._last_arrival = -math.inf
+        self._pending: deque[Frame] = deque()
+        # Frames are produced for captures in [awake_from, asleep_from).
+        self._awake_from = -math.inf if enabled else math.inf
+        self._asleep_from = math.inf
+        self.enabled = bool(enabled)
+
+    # ------------------------------------------------------------ clock
+    def capture_time(self, k: int) -> float:
+        """True capture time (s) of frame k."""
+        return self.t0 + self.phase_s + k * self.actual_period_s
+
+    def first_index_at_or_after(self, t: float) -> int:
+        """Smallest k with capture_time(k) >= t (0 if t is before frame 0)."""
+        k = math.ceil((t - self.t0 - self.phase_s) / self.actual_period_s - 1e-9)
+        return max(0, int(k))
+
+    # ------------------------------------------------------------ sleep / wake
+    def set_enabled(self, enabled: bool, t: float) -> None:
+        """Wake (True) or put to sleep (False) at true time ``t`` (s).
+
+        Asleep: no frame captured at or after ``t`` is produced; frames captured
+        before it and still in flight are delivered (the link is FIFO). Waking at
+        ``t``: the first frame is the first capture at or after ``t + wake_delay_s``.
+        Repeating the current state is a no-op.
+        """
+        enabled = bool(enabled)
+        if enabled == self.enabled:
+            return
+        self.enabled = enabled
+        if enabled:
+            self._awake_from = t + self.params.wake_delay_s
+            self._asleep_from = math.inf
+            self._next_k = max(self._next_k, self.first_index_at_or_after(self._awake_from))
+        else:
+            self._asleep_from = t
+            while self._pending and self._pending[-1].capture_time >= t:
+                self._pending.pop()
+                self.stats.asleep_skipped += 1
+
+    # ------------------------------------------------------------ frames
+    def _rng(self, k: int) -> np.random.Generator:
+        return np.random.default_rng([self.seed, self.camera.camera_id, k])
+
+    def _make_frame(self, k: int, capture: float) -> Frame | None:
+        p = self.params
+        rng = self._rng(k)
+        dropped = rng.random() < p.dropout_prob
+        latency = max(p.latency_min_s, p.latency_mean_s + p.latency_jitter_s * rng.normal())
+        self.stats.captured += 1
+        if dropped:
+            self.stats.dropped += 1
+            return None
+        markers = self.truth(capture)
+        if markers is None:
+            self.stats.no_truth += 1
+        blobs = render_blobs(self.camera, markers, p, rng, self.stats)
+        arrival = max(capture + latency, self._last_arrival)
+        self._last_arrival = arrival
+        stamp = arrival + self.clock_offset_s - self.nominal_latency_s
+        return Frame(self.camera.camera_id, k, stamp, capture, arrival, blobs)
+
+    def frames_until(self, t_now: float) -> list[Frame]:
+        """All frames that have arrived at the host by true time ``t_now`` (s), in order.
+
+        Each frame is returned exactly once. Call with non-decreasing ``t_now``.
+        """
+        out: list[Frame] = []
+        while self._pending and self._pending[0].arrival_time <= t_now:
+            out.append(self._pending.popleft())
+        while True:
+            capture = self.capture_time(self._next_k)
+            if capture > t_now:
+                break
+            k = self._next_k
+            self._next_k += 1
+            if capture < self._awake_from:
+                continue
+            if capture >= self._asleep_from:
+                self.stats.asleep_skipped += 1
+                self._next_k = max(self._next_k, self.first_index_at_or_after(t_now))
+                continue
+            frame = self._make_frame(k, capture)
+            if frame is None:
+                continue
+            if frame.arrival_time <= t_now and not self._pending:
+                out.append(frame)
+            else:
+                self._pending.append(frame)
+        self.stats.delivered += len(out)
+        return out
+
+
+def simulate_frames(camera: PinholeCamera, truth: TruthProvider, t_start: float,
+                    t_end: float, params: SimParams | None = None, *, seed: int = 0
+                    ) -> list[Frame]:
+    """Offline helper: every frame one camera delivers between ``t_start`` and ``t_end`` (s).
+
+    The camera's clock starts at ``t_start`` (awake); frames arriving after ``t_end``
+    are not included.
+    """
+    sim = SimulatedWiimote(camera, truth, params, seed=seed, t0=t_start)
+    return sim.frames_until(t_end)
