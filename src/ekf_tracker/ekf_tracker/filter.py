@@ -1,0 +1,481 @@
+"""The winder EKF: 16-state constant-jerk filter on filterpy, ROS-free.
+
+Usage (offline)::
+
+    ekf = WinderEkf(EkfConfig.tuned())
+    ekf.update_markers(t, markers, covs)      # (3, 3) m and (3, 3, 3) m^2, world frame
+    ekf.update_pose(t, pose, cov)             # (4,) x y z theta and (4, 4)
+    mean, cov = ekf.predict_at(t_future)      # (16,), (16, 16); does not change the filter
+    ekf.state, ekf.covariance, ekf.time, ekf.counters
+
+State order and units: see ``ekf_tracker.model``. Time is float seconds (the
+measurement stamps); the step of every prediction is the difference of stamps.
+
+Conventions
+-----------
+* Every update returns an ``Outcome`` string and increments ``counters[outcome]``.
+* A measurement with a stamp before the filter time but within ``history_s``
+  is applied at its own stamp: the filter rolls back to the snapshot before it
+  and re-applies the later measurements (``replayed``). Older than that:
+  rejected (``late``); older than ``backwards_reset_s``: the clock went
+  backwards (a restarted bag or simulator), the filter restarts from it
+  (``reset_time_backwards``).
+* A gap longer than ``max_gap_s`` since the last accepted measurement, or
+  ``max_consecutive_gated`` gated measurements in a row (a jump), restarts the
+  filter from the new fixes (``reset_gap`` / ``reset_jump``).
+* Initialisation needs two fixes less than ``init_max_interval_s`` apart:
+  position from the second, velocity from their difference, higher derivatives
+  zero with the prior sigmas of the config.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+from dataclasses import dataclass, field, replace
+import math
+from typing import Literal
+
+from filterpy.kalman import ExtendedKalmanFilter
+import numpy as np
+from scipy.stats import chi2
+
+from ekf_tracker import model
+from lsvls_core.markers import MarkerLayout, pose_from_markers, pose_jacobian
+from lsvls_core.route import CircularRoute
+
+Outcome = Literal['applied', 'replayed', 'gated', 'invalid', 'late', 'init_pending',
+                  'initialised', 'reset_gap', 'reset_jump', 'reset_time_backwards']
+
+PAPER_R_POSE = (0.005 ** 2, 0.005 ** 2, 0.005 ** 2, 0.0005 ** 2)
+PAPER_Q_STEP = (0.01, 0.01, 0.01, 0.001) * 4
+
+
+@dataclass(frozen=True)
+class EkfConfig:
+    """Filter settings. Units: m, rad, s; variances in squared units.
+
+    process_model : 'white_snap' (Q = exact discretisation of continuous white
+        snap with ``snap_density``) or 'per_step' (Q = diag(``q_per_step``) added
+        once per prediction, whatever its length: the paper's Simulink model).
+    q_per_step : (16,) diagonal of the per-step Q, derivative-block order.
+    snap_density : (4,) snap spectral densities of x, y, z (m^2/s^7), theta (rad^2/s^7).
+    use_measurement_covariance : True: R = the covariance sent with each
+        measurement; False: R fixed (``r_pose`` / ``r_marker``).
+    r_pose : (4,) fixed R diagonal of the pose mode (m^2, m^2, m^2, rad^2).
+    r_marker : fixed variance of each marker coordinate in the markers mode, m^2.
+    gate_probability : chi-square gate; a measurement whose NIS exceeds the
+        quantile of this probability (dof = measurement size) is rejected. 1.0 = off.
+    max_consecutive_gated : this many gated measurements in a row restart the filter.
+    max_gap_s : a longer gap since the last accepted measurement restarts the filter.
+    history_s : late measurements up to this age are applied at their stamp.
+    backwards_reset_s : a stamp this much before the filter time restarts it.
+    init_max_interval_s : the two initialising fixes must be closer than this.
+    init_sigma_acc, init_sigma_jerk : (4,) prior sigmas of acceleration (m/s^2,
+        rad/s^2) and jerk (m/s^3, rad/s^3) at initialisation.
+    min_variance : floor of measurement variances (m^2), guards against R = 0.
+    markers : the marker layout (body offsets of p1, p2, p3).
+    """
+
+    process_model: str = 'white_snap'
+    q_per_step: tuple[float, ...] = PAPER_Q_STEP
+    snap_density: tuple[float, ...] = (2.6e-3, 2.6e-3, 2.6e-3, 6.5e-4)
+    use_measurement_covariance: bool = True
+    r_pose: tuple[float, ...] = PAPER_R_POSE
+    r_marker: float = 0.005 ** 2
+    gate_probability: float = 0.9999
+    max_consecutive_gated: int = 25
+    max_gap_s: float = 1.0
+    history_s: float = 0.3
+    backwards_reset_s: float = 1.0
+    init_max_interval_s: float = 0.5
+    init_sigma_acc: tuple[float, ...] = (0.5, 0.5, 0.1, 0.5)
+    init_sigma_jerk: tuple[float, ...] = (0.2, 0.2, 0.05, 0.2)
+    min_variance: float = 1e-10
+    markers: MarkerLayout = field(default_factory=MarkerLayout)
+
+    def __post_init__(self) -> None:
+        if self.process_model not in ('white_snap', 'per_step'):
+            raise ValueError(f'ekf: process_model must be white_snap or per_step, '
+                             f'got {self.process_model!r}')
+        for name, size in (('q_per_step', 16), ('snap_density', 4), ('r_pose', 4),
+                           ('init_sigma_acc', 4), ('init_sigma_jerk', 4)):
+            values = getattr(self, name)
+            if len(values) != size or not all(math.isfinite(v) and v >= 0 for v in values):
+                raise ValueError(f'ekf: {name} must be {size} finite values >= 0, got {values!r}')
+        if not 0.0 < self.gate_probability <= 1.0:
+            raise ValueError('ekf: gate_probability must be in (0, 1]')
+        for name in ('max_gap_s', 'history_s', 'backwards_reset_s', 'init_max_interval_s',
+                     'r_marker', 'min_variance'):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ValueError(f'ekf: {name} must be positive and finite')
+        if self.max_consecutive_gated < 1:
+            raise ValueError('ekf: max_consecutive_gated must be >= 1')
+
+    @classmethod
+    def paper(cls, **overrides) -> EkfConfig:
+        """The paper's section 3.2 noise: fixed R, Q = diag(0.01 0.01 0.01 0.001) x 4 per step."""
+        base = dict(process_model='per_step', q_per_step=PAPER_Q_STEP,
+                    use_measurement_covariance=False, r_pose=PAPER_R_POSE,
+                    r_marker=0.005 ** 2)
+        base.update(overrides)
+        return cls(**base)
+
+    @classmethod
+    def tuned(cls, route: CircularRoute | None = None, **overrides) -> EkfConfig:
+        """White-snap Q matched to the route (see ``model.route_snap_density``), R per measurement.
+
+        x, y, z get q = r^2 w^7; theta gets q / r^2 (the angular snap of a lateral
+        snap at the route radius).
+        """
+        route = route or CircularRoute()
+        q = model.route_snap_density(route.radius, route.lap_period)
+        base = dict(process_model='white_snap', snap_density=(q, q, q, q / route.radius ** 2),
+                    use_measurement_covariance=True)
+        base.update(overrides)
+        return cls(**base)
+
+    def with_(self, **changes) -> EkfConfig:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+
+@dataclass
+class _Measurement:
+    t: float
+    kind: str            # 'pose' or 'markers'
+    z: np.ndarray        # (4,) or (9,)
+    r: np.ndarray        # (4, 4) or (9, 9)
+    pose: np.ndarray     # (4,) pose (x y z theta) for initialisation
+    pose_cov: np.ndarray  # (4, 4)
+
+
+@dataclass
+class _Snapshot:
+    t: float
+    x: np.ndarray
+    p: np.ndarray
+    last_accept_t: float
+    consecutive_gated: int
+
+
+class WinderEkf:
+    """16-state constant-jerk EKF of the winder pose (see module docstring).
+
+    Attributes after construction: ``counters`` (Counter of outcomes and
+    events), ``nis_sum`` / ``nis_count`` per measurement kind, ``last_nis``.
+    """
+
+    def __init__(self, config: EkfConfig | None = None) -> None:
+        self.config = config or EkfConfig.tuned()
+        self._body = self.config.markers.body_points
+        self._kf = ExtendedKalmanFilter(dim_x=model.DIM_X, dim_z=4)
+        self._h_pose = model.pose_jacobian_h()
+        self._gates = {'pose': self._gate(4), 'markers': self._gate(9)}
+        self._q_step = np.diag(np.asarray(self.config.q_per_step, dtype=float))
+        self._snap = np.asarray(self.config.snap_density, dtype=float)
+        self.counters: Counter[str] = Counter()
+        self.nis_sum: Counter[str] = Counter()
+        self.nis_count: Counter[str] = Counter()
+        self.last_nis = math.nan
+        self._reset_state()
+
+    # ------------------------------------------------------------ public state
+    @property
+    def initialised(self) -> bool:
+        """True once the filter has a state (two fixes seen)."""
+        return self._initialised
+
+    @property
+    def time(self) -> float:
+        """Stamp (s) of the current state; nan before initialisation."""
+        return self._t
+
+    @property
+    def state(self) -> np.ndarray:
+        """(16,) copy of the current state (derivative-block order)."""
+        return np.array(self._kf.x, dtype=float).reshape(-1)
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """(16, 16) copy of the current covariance."""
+        return np.array(self._kf.P, dtype=float)
+
+    @property
+    def last_accept_time(self) -> float:
+        """Stamp (s) of the last accepted measurement; nan if none."""
+        return self._last_accept_t
+
+    def nis_mean(self, kind: str | None = None) -> float:
+        """Mean NIS of the applied measurements (of ``kind``, or all); nan if none."""
+        if kind is None:
+            n = sum(self.nis_count.values())
+            return sum(self.nis_sum.values()) / n if n else math.nan
+        n = self.nis_count[kind]
+        return self.nis_sum[kind] / n if n else math.nan
+
+    def reset(self) -> None:
+        """Forget the state (counters are kept); the next fixes re-initialise."""
+        self._reset_state()
+
+    # ------------------------------------------------------------ prediction
+    def process_noise(self, dt: float) -> np.ndarray:
+        """(16, 16) Q of a prediction over ``dt`` s (per-step Q if dt != 0 in that model)."""
+        if self.config.process_model == 'per_step':
+            return self._q_step if dt != 0.0 else np.zeros((model.DIM_X, model.DIM_X))
+        return model.white_snap_q(dt, self._snap)
+
+    def predict_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """State (16,) and covariance (16, 16) predicted to ``t`` s; the filter is not changed.
+
+        For ``t`` before the filter time the mean is extrapolated back exactly and
+        the covariance is inflated by Q(|dt|) (conservative). Raises RuntimeError
+        before initialisation.
+        """
+        if not self._initialised:
+            raise RuntimeError('ekf: not initialised')
+        dt = float(t) - self._t
+        f = model.transition_matrix(dt)
+        x = f @ self._kf.x
+        p = f @ self._kf.P @ f.T + self.process_noise(dt)
+        return x, 0.5 * (p + p.T)
+
+    # ------------------------------------------------------------ updates
+    def update_pose(self, t: float, pose: np.ndarray, cov: np.ndarray | None = None) -> Outcome:
+        """Fuse a triangulated pose (x, y, z m, theta rad), world frame, stamp ``t`` s.
+
+        ``cov`` (4, 4) over (x, y, z, theta); required when the config uses the
+        measurement covariance, ignored otherwise. theta may be wrapped.
+        """
+        meas = self._make_pose(t, pose, cov)
+        if meas is None:
+            return self._count('invalid')
+        return self._ingest(meas)
+
+    def update_markers(self, t: float, markers: np.ndarray,
+                       covs: np.ndarray | None = None) -> Outcome:
+        """Fuse the triangulated markers: ``markers`` (3, 3) rows p1 p2 p3, metres, world frame.
+
+        ``covs`` (3, 3, 3): the 3x3 covariance (m^2) of each marker; required when the
+        config uses the measurement covariance, ignored otherwise.
+        """
+        meas = self._make_markers(t, markers, covs)
+        if meas is None:
+            return self._count('invalid')
+        return self._ingest(meas)
+
+    # ------------------------------------------------------------ internals
+    def _gate(self, dof: int) -> float:
+        p = self.config.gate_probability
+        return math.inf if p >= 1.0 else float(chi2.ppf(p, dof))
+
+    def _reset_state(self) -> None:
+        self._initialised = False
+        self._t = math.nan
+        self._last_accept_t = math.nan
+        self._consecutive_gated = 0
+        self._pending: _Measurement | None = None
+        self._last_gated: _Measurement | None = None
+        self._last_gated_before: _Measurement | None = None
+        self._history: deque[tuple[_Measurement, _Snapshot]] = deque()
+        self._kf.x = np.zeros(model.DIM_X)
+        self._kf.P = np.eye(model.DIM_X)
+
+    def _count(self, outcome: str) -> str:
+        self.counters[outcome] += 1
+        return outcome
+
+    def _check_cov(self, cov: np.ndarray | None, size: int) -> np.ndarray | None:
+        if cov is None:
+            return None
+        cov = np.asarray(cov, dtype=float)
+        if cov.shape != (size, size) or not np.all(np.isfinite(cov)):
+            return None
+        if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-12):
+            return None
+        cov = 0.5 * (cov + cov.T)
+        try:
+            np.linalg.cholesky(cov)
+        except np.linalg.LinAlgError:
+            return None
+        return cov
+
+    def _make_pose(self, t: float, pose, cov) -> _Measurement | None:
+        pose = np.asarray(pose, dtype=float).reshape(-1)
+        if pose.shape != (4,) or not np.all(np.isfinite(pose)) or not math.isfinite(t):
+            return None
+        checked = self._check_cov(cov, 4)
+        if cov is not None and checked is None:
+            return None
+        if self.config.use_measurement_covariance:
+            if checked is None:
+                return None
+            r = checked + np.eye(4) * self.config.min_variance
+        else:
+            r = np.diag(self.config.r_pose) + np.eye(4) * self.config.min_variance
+        return _Measurement(float(t), 'pose', pose, r, pose, r)
+
+    def _make_markers(self, t: float, markers, covs) -> _Measurement | None:
+        markers = np.asarray(markers, dtype=float)
+        if markers.shape != (3, 3) or not np.all(np.isfinite(markers)) or not math.isfinite(t):
+            return None
+        r = np.zeros((9, 9))
+        if covs is not None:
+            covs = np.asarray(covs, dtype=float)
+            if covs.shape != (3, 3, 3):
+                return None
+            for i in range(3):
+                block = self._check_cov(covs[i], 3)
+                if block is None:
+                    return None
+                r[3 * i:3 * i + 3, 3 * i:3 * i + 3] = block
+        if self.config.use_measurement_covariance:
+            if covs is None:
+                return None
+        else:
+            r = np.eye(9) * self.config.r_marker
+        r = r + np.eye(9) * self.config.min_variance
+        # a degenerate layout (p3 on P) cannot give a heading
+        centre = 0.5 * (markers[0] + markers[1])
+        if math.hypot(markers[2, 0] - centre[0], markers[2, 1] - centre[1]) < 1e-3:
+            return None
+        pose = pose_from_markers(markers)
+        jac = pose_jacobian(markers)
+        return _Measurement(float(t), 'markers', markers.reshape(-1), r, pose, jac @ r @ jac.T)
+
+    def _snapshot(self) -> _Snapshot:
+        return _Snapshot(self._t, self._kf.x.copy(), self._kf.P.copy(), self._last_accept_t,
+                         self._consecutive_gated)
+
+    def _restore(self, snap: _Snapshot) -> None:
+        self._t = snap.t
+        self._kf.x = snap.x.copy()
+        self._kf.P = snap.p.copy()
+        self._last_accept_t = snap.last_accept_t
+        self._consecutive_gated = snap.consecutive_gated
+
+    def _ingest(self, meas: _Measurement) -> str:
+        cfg = self.config
+        if not self._initialised:
+            return self._count(self._initialise(meas))
+        dt = meas.t - self._t
+        if dt < 0.0:
+            if -dt > cfg.backwards_reset_s:
+                return self._count(self._restart(meas, 'reset_time_backwards'))
+            return self._count(self._replay(meas))
+        if meas.t - self._last_accept_t > cfg.max_gap_s:
+            return self._count(self._restart(meas, 'reset_gap'))
+        outcome = self._step(meas, record=True)
+        if outcome == 'gated' and self._consecutive_gated >= cfg.max_consecutive_gated:
+            previous = self._last_gated_before
+            self._reset_state()
+            if previous is not None and 0.0 < meas.t - previous.t <= cfg.init_max_interval_s:
+                self._pending = previous
+                self._initialise(meas)
+            else:
+                self._pending = meas
+            return self._count('reset_jump')
+        return self._count(outcome)
+
+    def _restart(self, meas: _Measurement, reason: str) -> str:
+        self._reset_state()
+        self._pending = meas
+        return reason
+
+    def _initialise(self, meas: _Measurement) -> str:
+        first = self._pending
+        if first is None or not 0.0 < meas.t - first.t <= self.config.init_max_interval_s:
+            self._pending = meas
+            return 'init_pending'
+        cfg = self.config
+        dt = meas.t - first.t
+        d = meas.pose - first.pose
+        d[3] = model.wrap_pi(float(d[3]))
+        x = np.zeros(model.DIM_X)
+        x[model.POS] = meas.pose
+        x[model.VEL] = d / dt
+        p = np.zeros((model.DIM_X, model.DIM_X))
+        c2, c1 = meas.pose_cov, first.pose_cov
+        p[model.POS, model.POS] = c2
+        p[model.POS, model.VEL] = c2 / dt
+        p[model.VEL, model.POS] = c2 / dt
+        acc_var = np.asarray(cfg.init_sigma_acc) ** 2
+        p[model.VEL, model.VEL] = (c1 + c2) / dt ** 2 + np.diag(acc_var * dt * dt / 4.0)
+        p[model.ACC, model.ACC] = np.diag(acc_var)
+        p[model.JERK, model.JERK] = np.diag(np.asarray(cfg.init_sigma_jerk) ** 2)
+        self._kf.x = x
+        self._kf.P = p
+        self._t = meas.t
+        self._last_accept_t = meas.t
+        self._consecutive_gated = 0
+        self._pending = None
+        self._history.clear()
+        self._initialised = True
+        return 'initialised'
+
+    def _predict(self, t: float) -> None:
+        dt = t - self._t
+        if dt != 0.0:
+            kf = self._kf
+            kf.F = model.transition_matrix(dt)
+            kf.Q = self.process_noise(dt)
+            kf.predict()
+        self._t = t
+
+    def _step(self, meas: _Measurement, *, record: bool, count_stats: bool = True) -> str:
+        """Predict to the measurement stamp, gate and update. Returns applied / gated."""
+        before = self._snapshot()
+        self._predict(meas.t)
+        kf = self._kf
+        if meas.kind == 'pose':
+            h = self._h_pose
+            hx = model.h_pose(kf.x)
+            y = model.pose_residual(meas.z, hx)
+        else:
+            h = model.markers_jacobian_h(kf.x, self._body)
+            hx = model.h_markers(kf.x, self._body)
+            y = meas.z - hx
+        s = h @ kf.P @ h.T + meas.r
+        try:
+            nis = float(y @ np.linalg.solve(s, y))
+        except np.linalg.LinAlgError:
+            nis = math.inf
+        if record:
+            self._history.append((meas, before))
+            self._trim_history(meas.t)
+        if not nis <= self._gates[meas.kind]:
+            self._consecutive_gated += 1
+            self._last_gated_before, self._last_gated = self._last_gated, meas
+            return 'gated'
+        if meas.kind == 'pose':
+            kf.update(meas.z, lambda _x: h, model.h_pose, R=meas.r, residual=model.pose_residual)
+        else:
+            kf.update(meas.z, lambda _x: h, lambda x: model.h_markers(x, self._body), R=meas.r)
+        kf.P = 0.5 * (kf.P + kf.P.T)
+        self._consecutive_gated = 0
+        self._last_gated = None
+        self._last_accept_t = meas.t
+        if count_stats:
+            self.last_nis = nis
+            self.nis_sum[meas.kind] += nis
+            self.nis_count[meas.kind] += 1
+        return 'applied'
+
+    def _trim_history(self, now: float) -> None:
+        horizon = now - self.config.history_s
+        while self._history and self._history[0][0].t < horizon:
+            self._history.popleft()
+
+    def _replay(self, late: _Measurement) -> str:
+        """Apply ``late`` at its stamp: roll back to the snapshot before it, re-run the rest."""
+        if self._t - late.t > self.config.history_s:
+            return 'late'
+        entries = list(self._history)
+        k = next((i for i, (m, _) in enumerate(entries) if m.t > late.t), None)
+        if k is None or entries[k][1].t > late.t:
+            return 'late'
+        self._restore(entries[k][1])
+        self._history = deque(entries[:k])
+        outcome = self._step(late, record=True)
+        for meas, _ in entries[k:]:
+            self._step(meas, record=True, count_stats=False)
+        return 'replayed' if outcome == 'applied' else 'gated'
