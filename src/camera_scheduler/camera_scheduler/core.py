@@ -1,0 +1,520 @@
+"""ROS-free camera scheduler: for every camera, activate, keep or deactivate (paper section 3.3).
+
+Inputs (time is float seconds on one clock, e.g. the ROS clock of the node):
+
+* ``update_estimate(WinderEstimate)`` -- the winder state from the EKF;
+* ``on_frame(camera_id, t, blobs)`` -- every frame a camera delivers ((K, 3) rows u, v, size);
+* ``set_wake_up_time(camera_id, seconds)`` -- a wake-up time measured by the driver;
+* ``step(t)`` -- decide, returns one ``Decision`` per camera.
+
+Each camera is in one of four states: ``ASLEEP`` (enable false), ``WAKING`` (enabled,
+no frame since the wake command yet), ``AWAKE`` (enabled, frames arriving; it is
+*delivering* when a good frame -- three blobs consistent with the prediction --
+arrived within ``good_frame_timeout_s``) and ``FAILED`` (switched off until
+``retry_after_s`` has passed).
+
+Policies (``SchedulerConfig.policy``) only differ in the visibility oracle:
+
+* ``footprint``: project the three markers of the predicted pose, inflated by
+  ``k_sigma`` standard deviations of their projection, into every camera
+  (``visibility.FootprintModel``). A camera *enters* when the inflated clearance
+  is >= ``wake_margin_px`` at some time within its wake-up horizon (the wake-up
+  time of that camera + ``horizon_margin_s``), *stays* while the inflated
+  clearance now is >= ``sleep_margin_px`` (< ``wake_margin_px``: hysteresis).
+* ``sector``: the paper's theta-sector table (``sector.derive_sector_table``):
+  enters when a predicted azimuth within the horizon is in one of its sectors,
+  stays while the azimuth now is within ``sector_hysteresis_deg`` of them.
+
+Shared rules, in order, at every ``step``:
+
+1. failure: an enabled camera that has had its wake-up horizon and is predicted
+   to see the markers (inflated clearance >= ``wake_margin_px``, footprint
+   model for both policies) but delivers no good frame for ``fail_frames``
+   frame periods is marked FAILED and switched off; after ``retry_after_s`` it
+   is ASLEEP again and may be woken.
+2. no fix yet, estimate older than ``odom_timeout_s`` or position sigma above
+   ``lost_sigma_m``: every camera that has not failed is woken (initialisation).
+3. wake every camera that enters (and has not been released, see 5).
+4. a camera that neither stays nor enters is switched off once it has been on
+   ``min_on_s`` -- unless it is delivering and fewer than ``min_cameras`` other
+   cameras deliver (handover guard: the outgoing pair stays on until the
+   incoming pair delivers).
+5. ``early_release``: a delivering camera that will have left its footprint
+   ``release_lookahead_s`` from now is switched off (and marked *released*
+   until it leaves its footprint) once ``min_cameras`` other cameras have
+   delivered for ``handover_hold_s`` and will still see the markers then.
+6. replacement: if fewer than ``min_cameras`` enabled cameras stay (e.g. after
+   a failure), wake the sleeping cameras that see the markers now, best
+   clearance first, released ones included.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+import enum
+import math
+
+import numpy as np
+
+from camera_scheduler.prediction import predict_trajectory, WinderEstimate
+from camera_scheduler.sector import derive_sector_table, SectorTable
+from camera_scheduler.visibility import blobs_match, FootprintModel
+from lsvls_core.rig import Site
+
+POLICIES = ('footprint', 'sector')
+
+
+class Action(enum.Enum):
+    """The paper's three action states of a camera."""
+
+    ACTIVATE = 'activate'
+    KEEP = 'keep'
+    DEACTIVATE = 'deactivate'
+
+
+class CameraState(enum.Enum):
+    """What the scheduler knows about a camera."""
+
+    ASLEEP = 'asleep'
+    WAKING = 'waking'
+    AWAKE = 'awake'
+    FAILED = 'failed'
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The action for one camera at one step; ``enabled`` is the command after it."""
+
+    camera_id: int
+    action: Action
+    enabled: bool
+    state: CameraState
+    reason: str = ''
+
+
+@dataclass(frozen=True)
+class SchedulerConfig:
+    """Parameters of the scheduler (units in the names; see docs/camera_scheduler.md)."""
+
+    policy: str = 'footprint'
+    wake_up_time_s: float = 0.3
+    horizon_margin_s: float = 0.1
+    horizon_step_s: float = 0.05
+    k_sigma: float = 3.0
+    wake_margin_px: float = 10.0
+    sleep_margin_px: float = 0.0
+    min_on_s: float = 0.5
+    min_cameras: int = 2
+    early_release: bool = True
+    release_lookahead_s: float = 1.0
+    handover_hold_s: float = 0.1
+    frame_rate_hz: float = 100.0
+    fail_frames: int = 10
+    retry_after_s: float = 5.0
+    good_frame_timeout_s: float = 0.05
+    blob_gate_px: float = 30.0
+    odom_timeout_s: float = 0.5
+    lost_sigma_m: float = 0.5
+    accel_sigma: float = 0.2
+    yaw_accel_sigma: float = 0.2
+    sector_margin_px: float = 10.0
+    sector_hysteresis_deg: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f'policy must be one of {POLICIES}, got {self.policy!r}')
+        if self.sleep_margin_px > self.wake_margin_px:
+            raise ValueError('sleep_margin_px must not exceed wake_margin_px (hysteresis)')
+        for name, value in self.__dict__.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f'{name} must be finite, got {value!r}')
+        positive = ('horizon_step_s', 'frame_rate_hz', 'good_frame_timeout_s',
+                    'odom_timeout_s', 'lost_sigma_m')
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}')
+        for name in ('wake_up_time_s', 'horizon_margin_s', 'k_sigma', 'min_on_s',
+                     'release_lookahead_s', 'handover_hold_s', 'retry_after_s', 'blob_gate_px',
+                     'accel_sigma', 'yaw_accel_sigma', 'sector_hysteresis_deg'):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
+        if self.min_cameras < 1 or self.fail_frames < 1:
+            raise ValueError('min_cameras and fail_frames must be >= 1')
+
+
+@dataclass
+class _Cam:
+    camera_id: int
+    enabled: bool = False
+    t_on: float = -math.inf
+    first_frame_t: float | None = None
+    last_frame_t: float = -math.inf
+    last_good_t: float = -math.inf
+    good_since: float | None = None
+    expect_start: float | None = None
+    failed_until: float | None = None
+    released: bool = False
+    wake_up_measured: float | None = None
+    wake_up_reported: float | None = None
+    failures: int = 0
+    activations: int = 0
+
+
+@dataclass
+class SchedulerStats:
+    """Counters since start (for diagnostics)."""
+
+    steps: int = 0
+    activations: int = 0
+    deactivations: int = 0
+    failures: int = 0
+    retries: int = 0
+    replacements: int = 0
+    frames: int = 0
+    good_frames: int = 0
+    bad_frames: int = 0
+    rejected_inputs: int = 0
+    coverage_steps: int = 0
+    undercovered_steps: int = 0
+    reasons: list[str] = field(default_factory=list)
+
+
+class CameraScheduler:
+    """Sleep/wake decisions for the cameras of ``site`` (see module doc).
+
+    ``initial_pose`` (x, y, yaw) in m / rad, if given, stands for the first fix
+    (zero velocity, ``initial_sigma_m`` position sigma) until an estimate arrives;
+    without it every camera is awake until the first fix.
+    """
+
+    def __init__(self, site: Site, config: SchedulerConfig | None = None, *,
+                 initial_pose: tuple[float, float, float] | None = None,
+                 initial_sigma_m: float = 0.05, start_time: float = 0.0) -> None:
+        self.site = site
+        self.config = config or SchedulerConfig()
+        self.model = FootprintModel(site)
+        self.camera_ids = self.model.camera_ids
+        self._cams = {cid: _Cam(cid) for cid in self.camera_ids}
+        self.stats = SchedulerStats()
+        self.estimate: WinderEstimate | None = None
+        self._initial = False
+        self.last_reason = 'start'
+        self.sector_table: SectorTable | None = None
+        if self.config.policy == 'sector':
+            self.sector_table = derive_sector_table(site, margin_px=self.config.sector_margin_px)
+        if initial_pose is not None:
+            x, y, yaw = (float(v) for v in initial_pose)
+            var = initial_sigma_m ** 2
+            self.estimate = WinderEstimate(t=start_time, x=x, y=y, z=site.route.height,
+                                           yaw=yaw, covariance=np.diag([var, var, 0.01]))
+            self._initial = True
+
+    # ------------------------------------------------------------------ inputs
+    def update_estimate(self, estimate: WinderEstimate) -> bool:
+        """Take a new winder estimate; False (and counted) if it is not finite."""
+        if not estimate.is_finite():
+            self.stats.rejected_inputs += 1
+            return False
+        self.estimate = estimate
+        self._initial = False
+        return True
+
+    def set_wake_up_time(self, camera_id: int, seconds: float) -> bool:
+        """Use a driver-measured wake-up time (s) for ``camera_id``; False if rejected."""
+        cam = self._cams.get(camera_id)
+        if cam is None or not math.isfinite(seconds) or not 0.0 <= seconds <= 10.0:
+            self.stats.rejected_inputs += 1
+            return False
+        cam.wake_up_reported = float(seconds)
+        return True
+
+    def wake_up_time(self, camera_id: int) -> float:
+        """Wake-up time (s) of a camera: driver-reported, else measured here, else config."""
+        cam = self._cams[camera_id]
+        if cam.wake_up_reported is not None:
+            return cam.wake_up_reported
+        if cam.wake_up_measured is not None:
+            return cam.wake_up_measured
+        return self.config.wake_up_time_s
+
+    def horizon(self, camera_id: int) -> float:
+        """Look-ahead (s) for waking ``camera_id``: its wake-up time + ``horizon_margin_s``."""
+        return self.wake_up_time(camera_id) + self.config.horizon_margin_s
+
+    def on_frame(self, camera_id: int, t: float, blobs: np.ndarray) -> bool:
+        """Register one frame of ``camera_id`` captured at ``t`` (s); True if it is good.
+
+        ``blobs`` (K, 3) rows (u px, v px, size). Good = >= 3 blobs and, once there is
+        an estimate, three of them within the gate of the predicted markers.
+        Frames of unknown cameras or with non-finite values are counted and ignored.
+        """
+        cam = self._cams.get(camera_id)
+        blobs = np.asarray(blobs, dtype=float)
+        if cam is None or not math.isfinite(t) or (blobs.size and not np.all(np.isfinite(blobs))):
+            self.stats.rejected_inputs += 1
+            return False
+        blobs = blobs.reshape(-1, 3) if blobs.size else np.zeros((0, 3))
+        self.stats.frames += 1
+        if cam.enabled and cam.first_frame_t is None and t >= cam.t_on:
+            cam.first_frame_t = t
+            measured = t - cam.t_on
+            if 0.0 <= measured <= 10.0:
+                old = cam.wake_up_measured
+                cam.wake_up_measured = measured if old is None else 0.5 * (old + measured)
+        cam.last_frame_t = max(cam.last_frame_t, t)
+        good = self._frame_is_good(camera_id, t, blobs)
+        if good:
+            self.stats.good_frames += 1
+            if cam.good_since is None or t - cam.last_good_t > self.config.good_frame_timeout_s:
+                cam.good_since = t
+            cam.last_good_t = max(cam.last_good_t, t)
+        else:
+            self.stats.bad_frames += 1
+        return good
+
+    def _frame_is_good(self, camera_id: int, t: float, blobs: np.ndarray) -> bool:
+        if blobs.shape[0] < 3:
+            return False
+        if self.estimate is None or self._initial:
+            return True
+        cfg = self.config
+        poses, covs = predict_trajectory(self.estimate, np.array([t - self.estimate.t]),
+                                         accel_sigma=cfg.accel_sigma,
+                                         yaw_accel_sigma=cfg.yaw_accel_sigma)
+        pixels, sigma, _ = self.model.project(poses, covs)
+        i = self.model.index(camera_id)
+        return blobs_match(pixels[0, i], sigma[0, i], blobs, gate_px=cfg.blob_gate_px,
+                           k_sigma=cfg.k_sigma)
+
+    # ------------------------------------------------------------------ queries
+    def enabled(self) -> dict[int, bool]:
+        """{camera_id: enable command}."""
+        return {cid: c.enabled for cid, c in self._cams.items()}
+
+    def state(self, camera_id: int, t: float) -> CameraState:
+        """The state of ``camera_id`` at time ``t`` (s)."""
+        cam = self._cams[camera_id]
+        if cam.failed_until is not None:
+            return CameraState.FAILED
+        if not cam.enabled:
+            return CameraState.ASLEEP
+        if cam.first_frame_t is None:
+            return CameraState.WAKING
+        return CameraState.AWAKE
+
+    def delivering(self, camera_id: int, t: float) -> bool:
+        """Enabled and a good frame within ``good_frame_timeout_s`` of ``t``."""
+        cam = self._cams[camera_id]
+        return cam.enabled and t - cam.last_good_t <= self.config.good_frame_timeout_s
+
+    def failed(self) -> list[int]:
+        """Ids of the cameras currently marked failed."""
+        return [cid for cid, c in self._cams.items() if c.failed_until is not None]
+
+    def awake(self) -> list[int]:
+        """Ids of the enabled cameras."""
+        return [cid for cid, c in self._cams.items() if c.enabled]
+
+    # ------------------------------------------------------------------ oracle
+    def _oracle(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(C,) bool enters, stays, will_see (at t + release_lookahead); (C,) clearance now."""
+        cfg = self.config
+        est = self.estimate
+        assert est is not None
+        horizons = np.array([self.horizon(cid) for cid in self.camera_ids])
+        h_max = float(horizons.max())
+        n = max(int(math.ceil(h_max / cfg.horizon_step_s)), 1)
+        taus_future = np.linspace(0.0, h_max, n + 1)
+        taus = np.concatenate([taus_future, [cfg.release_lookahead_s]]) + (t - est.t)
+        poses, covs = predict_trajectory(est, taus, accel_sigma=cfg.accel_sigma,
+                                         yaw_accel_sigma=cfg.yaw_accel_sigma)
+        clear = self.model.clearance(poses[:-1], covs[:-1], k_sigma=cfg.k_sigma)  # (S, C)
+        clear_later = self.model.clearance(poses[-1:])[0]                   # (C,), raw
+        in_horizon = taus_future[:, None] <= horizons[None, :] + 1e-9       # (S, C)
+        clear_now = clear[0]
+        if cfg.policy == 'footprint':
+            enters = np.any((clear >= cfg.wake_margin_px) & in_horizon, axis=0)
+            stays = clear_now >= cfg.sleep_margin_px
+            will_see = clear_later >= cfg.wake_margin_px
+        else:
+            table = self.sector_table
+            assert table is not None
+            route = self.site.route
+            thetas = np.arctan2(poses[:, 1] - route.centre_y, poses[:, 0] - route.centre_x)
+            index = {cid: i for i, cid in enumerate(self.camera_ids)}
+            working = np.zeros((len(taus), len(self.camera_ids)), dtype=bool)
+            for s, theta in enumerate(thetas):
+                for cid in table.cameras_at(theta):
+                    working[s, index[cid]] = True
+            hyst = math.radians(cfg.sector_hysteresis_deg)
+            stays = np.zeros(len(self.camera_ids), dtype=bool)
+            for dtheta in (-hyst, 0.0, hyst):
+                for cid in table.cameras_at(thetas[0] + dtheta):
+                    stays[index[cid]] = True
+            enters = np.any(working[:-1] & in_horizon, axis=0)
+            will_see = working[-1]
+        return enters, stays, will_see, clear_now
+
+    # ------------------------------------------------------------------ decide
+    def step(self, t: float) -> list[Decision]:
+        """Decide the action of every camera at time ``t`` (s); apply and return them."""
+        cfg = self.config
+        self.stats.steps += 1
+        before = {cid: c.enabled for cid, c in self._cams.items()}
+        reasons: dict[int, str] = {}
+        for cid, cam in self._cams.items():
+            if cam.failed_until is not None and t >= cam.failed_until:
+                cam.failed_until = None
+                self.stats.retries += 1
+                reasons[cid] = f'camera_{cid:02d} retry after failure'
+
+        est = self.estimate
+        lost_reason = None
+        if est is None:
+            lost_reason = 'init: no fix yet, all cameras awake'
+        elif t - est.t > cfg.odom_timeout_s and not self._initial:
+            lost_reason = f'lost: no estimate for {t - est.t:.2f} s, all cameras awake'
+        elif est.position_sigma > cfg.lost_sigma_m:
+            lost_reason = (f'lost: position sigma {est.position_sigma:.2f} m > '
+                           f'{cfg.lost_sigma_m:.2f} m, all cameras awake')
+
+        if lost_reason is not None:
+            for cid, cam in self._cams.items():
+                cam.expect_start = None
+                if cam.failed_until is None and not cam.enabled:
+                    self._switch(cam, True, t)
+                    reasons[cid] = lost_reason
+        else:
+            self._decide(t, reasons)
+
+        decisions = []
+        for cid, cam in self._cams.items():
+            if cam.enabled != before[cid]:
+                action = Action.ACTIVATE if cam.enabled else Action.DEACTIVATE
+                reason = reasons.get(cid, '')
+                self.last_reason = reason
+                self.stats.reasons.append(f'{t:.3f} {reason}')
+                del self.stats.reasons[:-100]
+            else:
+                action = Action.KEEP
+                reason = reasons.get(cid, '')
+            decisions.append(Decision(cid, action, cam.enabled, self.state(cid, t), reason))
+        self._count_coverage(t)
+        return decisions
+
+    def _switch(self, cam: _Cam, on: bool, t: float) -> None:
+        if on == cam.enabled:
+            return
+        cam.enabled = on
+        cam.expect_start = None
+        if on:
+            cam.t_on = t
+            cam.first_frame_t = None
+            cam.good_since = None
+            cam.activations += 1
+            self.stats.activations += 1
+        else:
+            self.stats.deactivations += 1
+
+    def _decide(self, t: float, reasons: dict[int, str]) -> None:
+        cfg = self.config
+        enters, stays, will_see, clear_now = self._oracle(t)
+        ids = self.camera_ids
+        col = {cid: i for i, cid in enumerate(ids)}
+        frame_period = 1.0 / cfg.frame_rate_hz
+
+        # 1. failure detection (footprint prediction for both policies)
+        for cid in ids:
+            cam = self._cams[cid]
+            i = col[cid]
+            expected = (cam.enabled and t >= cam.t_on + self.horizon(cid)
+                        and clear_now[i] >= cfg.wake_margin_px)
+            if not expected:
+                cam.expect_start = None
+                continue
+            if cam.expect_start is None:
+                cam.expect_start = t
+            silent = t - max(cam.expect_start, cam.last_good_t)
+            if silent >= cfg.fail_frames * frame_period - 1e-9:
+                self._switch(cam, False, t)
+                cam.failed_until = t + cfg.retry_after_s
+                cam.failures += 1
+                self.stats.failures += 1
+                what = 'no frames' if t - cam.last_frame_t > silent else 'no good frames'
+                reasons[cid] = (f'camera_{cid:02d} failed: should see the markers, {what} '
+                                f'for {silent:.2f} s ({cfg.fail_frames} frames)')
+
+        usable = [cid for cid in ids if self._cams[cid].failed_until is None]
+
+        # released cameras that left their footprint may be woken normally again
+        for cid in usable:
+            if self._cams[cid].released and not stays[col[cid]]:
+                self._cams[cid].released = False
+
+        # 3. wake the cameras the target enters
+        for cid in usable:
+            cam = self._cams[cid]
+            i = col[cid]
+            if not cam.enabled and not cam.released and enters[i]:
+                self._switch(cam, True, t)
+                reasons[cid] = (f'camera_{cid:02d} activate: markers in its '
+                                f'{cfg.policy} within {self.horizon(cid):.2f} s')
+
+        delivering = {cid: self.delivering(cid, t) for cid in ids}
+
+        # 4. switch off the cameras the target has left (handover guard)
+        for cid in usable:
+            cam = self._cams[cid]
+            i = col[cid]
+            if not cam.enabled or cid in reasons or stays[i] or enters[i]:
+                continue
+            if t - cam.t_on < cfg.min_on_s:
+                continue
+            others = [o for o in ids if o != cid and delivering[o] and self._cams[o].enabled]
+            if delivering[cid] and len(others) < cfg.min_cameras:
+                continue
+            self._switch(cam, False, t)
+            reasons[cid] = f'camera_{cid:02d} deactivate: markers left its {cfg.policy}'
+
+        # 5. early release of the outgoing cameras once the incoming ones deliver
+        if cfg.early_release:
+            confirmed = [o for o in ids if delivering[o] and self._cams[o].enabled
+                         and will_see[col[o]] and self._cams[o].good_since is not None
+                         and t - self._cams[o].good_since >= cfg.handover_hold_s]
+            for cid in usable:
+                cam = self._cams[cid]
+                i = col[cid]
+                if (not cam.enabled or cid in reasons or will_see[i] or not delivering[cid]
+                        or t - cam.t_on < cfg.min_on_s):
+                    continue
+                takers = [o for o in confirmed if o != cid]
+                if len(takers) >= cfg.min_cameras:
+                    self._switch(cam, False, t)
+                    cam.released = True
+                    names = ', '.join(f'camera_{o:02d}' for o in takers)
+                    reasons[cid] = f'camera_{cid:02d} deactivate: handover to {names}'
+
+        # 6. replacement when too few enabled cameras cover the target
+        covering = [cid for cid in usable if self._cams[cid].enabled and stays[col[cid]]]
+        if len(covering) < cfg.min_cameras:
+            spare = sorted((cid for cid in usable if not self._cams[cid].enabled
+                            and stays[col[cid]] and clear_now[col[cid]] >= cfg.sleep_margin_px),
+                           key=lambda c: -clear_now[col[c]])
+            failed = ', '.join(f'camera_{c:02d}' for c in self.failed()) or 'none'
+            for cid in spare[:cfg.min_cameras - len(covering)]:
+                cam = self._cams[cid]
+                self._switch(cam, True, t)
+                cam.released = False
+                self.stats.replacements += 1
+                reasons[cid] = (f'camera_{cid:02d} activate: replacement, only '
+                                f'{len(covering)} cameras cover (failed: {failed})')
+
+    def _count_coverage(self, t: float) -> None:
+        n = sum(1 for cid in self.camera_ids if self.delivering(cid, t))
+        self.stats.coverage_steps += 1
+        if n < self.config.min_cameras:
+            self.stats.undercovered_steps += 1
+
+    def with_config(self, **changes: object) -> CameraScheduler:
+        """A fresh scheduler for the same site with some config fields changed."""
+        return CameraScheduler(self.site, replace(self.config, **changes))

@@ -1,0 +1,133 @@
+"""Vectorised footprint test: how far inside each camera's image the three markers lie.
+
+The *clearance* of a camera for a winder pose is the smallest signed distance
+in pixels from any of the three projected markers to the nearest image edge
+(positive inside). The *inflated* clearance subtracts ``k_sigma`` standard
+deviations of each marker's projection along the axis of that edge (u for the
+left/right edges, v for top/bottom), the standard deviation being the pose
+covariance (x, y, yaw) carried to pixels through the projection Jacobian. A
+marker at or behind a camera's image plane gives -inf.
+"""
+
+from __future__ import annotations
+
+from itertools import permutations
+
+import numpy as np
+
+from lsvls_core.rig import Site
+
+
+class FootprintModel:
+    """All cameras of a site stacked for fast projection of the winder markers.
+
+    Attributes
+    ----------
+    camera_ids : tuple of int, column order of every (S, C) result
+    """
+
+    def __init__(self, site: Site) -> None:
+        cams = site.cameras
+        self.camera_ids = tuple(c.camera_id for c in cams)
+        self._index = {cid: i for i, cid in enumerate(self.camera_ids)}
+        self._rot = np.stack([c.rotation for c in cams])            # (C, 3, 3) R_world_cam
+        self._pos = np.stack([c.position for c in cams])            # (C, 3)
+        self._f = np.array([[c.fx, c.fy] for c in cams])             # (C, 2)
+        self._cen = np.array([[c.cx, c.cy] for c in cams])           # (C, 2)
+        self._size = np.array([[c.width, c.height] for c in cams], dtype=float)  # (C, 2)
+        self._body = site.markers.body_points                       # (3, 3)
+
+    def index(self, camera_id: int) -> int:
+        """Column of ``camera_id``; KeyError for an unknown id."""
+        return self._index[camera_id]
+
+    def project(self, poses: np.ndarray, covariances: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Project the markers of (S, 4) poses (x, y, z, yaw) into every camera.
+
+        Returns
+        -------
+        pixels : (S, C, 3, 2) float64 (u, v), px; NaN where a marker is behind the camera
+        sigma : (S, C, 3, 2) float64, px, standard deviation of u and v (0 without covariances)
+        front : (S, C, 3) bool, marker in front of the camera
+        """
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        yaw = poses[:, 3]
+        c, s = np.cos(yaw), np.sin(yaw)
+        bx, by, bz = self._body[:, 0], self._body[:, 1], self._body[:, 2]
+        px = poses[:, None, 0] + c[:, None] * bx - s[:, None] * by      # (S, 3)
+        py = poses[:, None, 1] + s[:, None] * bx + c[:, None] * by
+        pz = poses[:, None, 2] + bz[None, :]
+        world = np.stack([px, py, pz], axis=-1)                         # (S, 3, 3)
+        d = world[:, None, :, :] - self._pos[None, :, None, :]          # (S, C, 3, 3)
+        opt = np.einsum('scmk,ckj->scmj', d, self._rot)                 # (S, C, 3, 3)
+        depth = opt[..., 2]
+        front = depth > 1e-9
+        safe = np.where(front, depth, 1.0)
+        ratio = opt[..., :2] / safe[..., None]                          # (S, C, 3, 2)
+        pixels = self._f[None, :, None, :] * ratio + self._cen[None, :, None, :]
+        pixels = np.where(front[..., None], pixels, np.nan)
+        sigma = np.zeros_like(pixels)
+        if covariances is not None:
+            covariances = np.asarray(covariances, dtype=float).reshape(-1, 3, 3)
+            # d(u, v)/d(world point): f / Z * (rot[:, k, j] - ratio_j * rot[:, k, 2])
+            rot_xy = self._rot[:, :, :2]                                # (C, 3, 2) [k, j]
+            rot_z = self._rot[:, :, 2]                                  # (C, 3)
+            jac_p = (rot_xy[None, :, None, :, :]
+                     - ratio[:, :, :, None, :] * rot_z[None, :, None, :, None])  # (S,C,3,k,j)
+            jac_p = jac_p * (self._f[None, :, None, None, :] / safe[..., None, None])
+            # d(world point)/d(x, y, yaw) = [e_x, e_y, dR/dyaw b]
+            dyaw = np.stack([-s[:, None] * bx - c[:, None] * by,
+                             c[:, None] * bx - s[:, None] * by,
+                             np.zeros((poses.shape[0], 3))], axis=-1)   # (S, 3, k)
+            jq = np.empty(jac_p.shape[:3] + (2, 3))                     # (S, C, 3, j, q)
+            jq[..., 0] = jac_p[..., 0, :]
+            jq[..., 1] = jac_p[..., 1, :]
+            jq[..., 2] = np.einsum('scmkj,smk->scmj', jac_p, dyaw)
+            var = np.einsum('scmjq,sqr,scmjr->scmj', jq, covariances, jq)
+            sigma = np.sqrt(np.maximum(var, 0.0))
+        return pixels, sigma, front
+
+    def clearance(self, poses: np.ndarray, covariances: np.ndarray | None = None, *,
+                  k_sigma: float = 3.0) -> np.ndarray:
+        """(S, C) inflated clearance in px of all three markers (see module doc)."""
+        pixels, sigma, front = self.project(poses, covariances)
+        inflate = k_sigma * sigma
+        low = pixels - inflate
+        high = self._size[None, :, None, :] - pixels - inflate
+        per_marker = np.minimum(low, high).min(axis=-1)                  # (S, C, 3)
+        per_marker = np.where(front, per_marker, -np.inf)
+        return per_marker.min(axis=-1)
+
+    def visible_markers(self, pose: np.ndarray, camera_id: int, margin_px: float = 0.0
+                        ) -> np.ndarray:
+        """(K, 2) pixels of the markers of one pose that camera ``camera_id`` sees."""
+        pixels, _, front = self.project(np.asarray(pose, dtype=float)[None])
+        i = self._index[camera_id]
+        pix = pixels[0, i]
+        size = self._size[i]
+        with np.errstate(invalid='ignore'):
+            inside = (front[0, i] & (pix[:, 0] >= margin_px) & (pix[:, 1] >= margin_px)
+                      & (pix[:, 0] <= size[0] - margin_px) & (pix[:, 1] <= size[1] - margin_px))
+        return pix[inside]
+
+
+def blobs_match(predicted: np.ndarray, sigma: np.ndarray, blobs: np.ndarray, *,
+                gate_px: float, k_sigma: float = 3.0) -> bool:
+    """True when three distinct blobs lie near the three predicted markers.
+
+    ``predicted`` (3, 2) and ``sigma`` (3, 2) px; ``blobs`` (K, >=2) rows (u, v, ...).
+    Marker m accepts a blob closer than ``gate_px + k_sigma * max(sigma[m])`` px.
+    Tries every assignment of three of the K <= 4 blobs (at most 24).
+    """
+    blobs = np.asarray(blobs, dtype=float).reshape(-1, blobs.shape[-1] if blobs.size else 3)
+    if blobs.shape[0] < 3 or not np.all(np.isfinite(predicted)):
+        return False
+    uv = blobs[:, :2]
+    if not np.all(np.isfinite(uv)):
+        return False
+    dist = np.linalg.norm(uv[None, :, :] - predicted[:, None, :], axis=-1)   # (3, K)
+    gate = gate_px + k_sigma * sigma.max(axis=1)                            # (3,)
+    ok = dist <= gate[:, None]
+    return any(ok[0, a] and ok[1, b] and ok[2, c]
+               for a, b, c in permutations(range(uv.shape[0]), 3))
