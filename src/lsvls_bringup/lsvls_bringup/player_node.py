@@ -33,6 +33,9 @@ PARAMETERS = (
     ParamSpec('publish_clock', False, 'publish /clock from the bag time'),
     ParamSpec('remap_prefix', '', 'prefix added to every played topic, e.g. /replay'),
     ParamSpec('exit_at_end', True, 'shut the node down when the bag is played (no loop)'),
+    ParamSpec('wait_for_subscribers', 0, 'start only when every played topic has this many '
+              'subscribers (or after wait_timeout)', '-', minimum=0, maximum=1000),
+    ParamSpec('wait_timeout', 10.0, 'longest wait for subscribers', 's', minimum=0.0),
 )
 
 
@@ -67,6 +70,8 @@ class BagPlayer(Node):
                            if self.params['publish_clock'] else None)
         self._index = 0
         self.finished = not self._messages
+        self._waiting = self.params['wait_for_subscribers'] > 0
+        self._wait_start = time.monotonic()
         self._restart()
         self.create_timer(0.001, self._tick)
 
@@ -75,9 +80,20 @@ class BagPlayer(Node):
         self._wall0 = time.monotonic()
         self._bag0 = self._messages[0].t_ns if self._messages else 0
 
+    def _ready(self) -> bool:
+        need = self.params['wait_for_subscribers']
+        if all(p.get_subscription_count() >= need for p in self._pubs.values()):
+            return True
+        return time.monotonic() - self._wait_start > self.params['wait_timeout']
+
     def _tick(self) -> None:
         if self.finished:
             return
+        if self._waiting:
+            if not self._ready():
+                return
+            self._waiting = False
+            self._restart()
         bag_now = self._bag0 + (time.monotonic() - self._wall0) * self.params['rate'] * 1e9
         while self._index < len(self._messages) and self._messages[self._index].t_ns <= bag_now:
             msg = self._messages[self._index]
