@@ -1,0 +1,70 @@
+# wiimote_driver: one Nintendo Wiimote IR camera (see docs/wiimote_driver.md).
+# Run one node per camera in namespace camera_NN with -p camera_id:=NN;
+# camera_id is deliberately not set here. Defaults of the sim model: paper
+# (100 Hz, 1024x768, 4 blobs) or stated assumptions (docs/wiimote_driver.md).
+/**/wiimote_driver:
+  ros__parameters:
+    # site/rig file; '' = the default params/rig.yaml [-]
+    rig_file: ''
+    # frame source [-], one of sim|hid
+    backend: 'sim'
+    # start awake (false: wait for enable=true) [-]
+    start_enabled: true
+    # rate of the timer that collects due frames [Hz], range [10.0, 2000.0]
+    poll_rate_hz: 250.0
+    # period of /diagnostics and of the rate window [s], range [0.1, 60.0]
+    diagnostics_period_s: 1.0
+    # nominal camera frame rate (paper: 100 Hz) [Hz], range [1.0, 1000.0]
+    rate_hz: 100.0
+    # latency subtracted from the receipt time to estimate the capture time [s], range [0.0, 1.0]
+    nominal_latency_s: 0.01
+    # sim: scripted = circular motion along the rig route; topic = /winder/ground_truth [-], one of scripted|topic
+    truth_source: 'scripted'
+    # sim scripted: time at which the winder is at the route start azimuth [s]
+    scripted_epoch_s: 0.0
+    # sim topic: longest extrapolation past the newest ground-truth sample [s], range [0.0, 5.0]
+    truth_max_extrapolation_s: 0.1
+    # sim: base random seed (streams are seeded with seed and camera id) [-], range [0, 2147483647]
+    seed: 0
+    # sim: std of the pixel noise [px], range [0.0, 100.0]
+    pixel_noise_px: 0.5
+    # sim: round to integer pixels like the Wiimote [-]
+    quantize: true
+    # sim: blob size at 1 m depth (size = this / depth, 1..15) [-], range [0.0, 1000.0]
+    blob_size_at_1m: 8.0
+    # sim: probability a visible marker is missed in a frame [-], range [0.0, 1.0]
+    blob_miss_prob: 0.0
+    # sim: probability of a ghost blob per frame [-], range [0.0, 1.0]
+    ghost_prob: 0.0
+    # sim: probability a frame is lost [-], range [0.0, 1.0]
+    dropout_prob: 0.01
+    # sim: mean transport latency [s], range [0.0, 1.0]
+    latency_mean_s: 0.01
+    # sim: std of the latency [s], range [0.0, 1.0]
+    latency_jitter_s: 0.002
+    # sim: enable command -> earliest capture [s], range [0.0, 10.0]
+    wake_delay_s: 0.08
+    # sim: random slot order per frame [-]
+    shuffle_blobs: true
+    # sim: draw phase, drift and offset from the seed (false: use clock_phase_s, clock_drift_ppm, clock_offset_s) [-]
+    clock_random: true
+    # sim: capture time of frame 0 after node start [s], range [0.0, 1.0]
+    clock_phase_s: 0.0
+    # sim: camera clock rate error [ppm], range [-1000.0, 1000.0]
+    clock_drift_ppm: 0.0
+    # sim: constant error of the stamps [s], range [-1.0, 1.0]
+    clock_offset_s: 0.0
+    # sim: spread of the seeded drift [ppm], range [0.0, 1000.0]
+    clock_drift_sigma_ppm: 20.0
+    # sim: spread of the seeded stamp offset [s], range [0.0, 1.0]
+    clock_offset_sigma_s: 0.002
+    # hid: '/dev/hidrawN', '' = first Wiimote found, 'fake' = emulated Wiimote fed by the sim model [-]
+    hid_device: ''
+    # hid: IR sensitivity level (1-5 Wii levels, 6 = max) [-], range [1, 6]
+    hid_sensitivity: 3
+    # hid: wait for each acknowledgement [s], range [0.005, 5.0]
+    hid_ack_timeout_s: 0.1
+    # hid: re-sends of an unacknowledged step [-], range [0, 100]
+    hid_max_retries: 3
+    # hid: between attempts to reopen the device [s], range [0.01, 60.0]
+    hid_reconnect_interval_s: 1.0

@@ -1,0 +1,308 @@
+"""``wiimote_driver`` node: one Wiimote IR camera (sim or hid backend) on the ROS graph.
+
+Run one per camera in the namespace ``camera_NN``::
+
+    python -m wiimote_driver.driver_node --ros-args -r __ns:=/camera_03 -p camera_id:=3
+
+Publishes ``blobs`` (PolygonStamped, SENSOR QoS, one message per frame, also when
+empty), ``camera_info`` (CameraInfo, LATCHED) and ``/diagnostics``; subscribes
+``enable`` (Bool, LATCHED) and, for ``backend:=sim truth_source:=topic``,
+``/winder/ground_truth`` (Odometry, RELIABLE). The node only declares parameters,
+converts messages and calls the ROS-free backends (``sim_backend``, ``hid_backend``).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+import math
+import sys
+
+from geometry_msgs.msg import PolygonStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo
+from std_msgs.msg import Bool
+
+from lsvls_core.camera import WIIMOTE_RATE_HZ
+from lsvls_ros.conversions import blobs_to_polygon, camera_info_from_camera, state_from_odometry
+from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
+from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from lsvls_ros.runner import run_node
+from lsvls_ros.site import load_rig_parameter
+from wiimote_driver.fake_wiimote import FakeWiimote, SimBlobSource
+from wiimote_driver.hid_backend import HidWiimote
+from wiimote_driver.hid_protocol import SENSITIVITY_BLOCKS
+from wiimote_driver.hid_transport import HidrawTransport
+from wiimote_driver.sim_backend import (
+    Frame,
+    ScriptedTruth,
+    SimParams,
+    SimulatedWiimote,
+    TruthBuffer,
+)
+
+NODE_NAME = 'wiimote_driver'
+GROUND_TRUTH_TOPIC = '/winder/ground_truth'
+_D = SimParams()
+
+SPECS = (
+    ParamSpec('camera_id', 1, 'id of this camera in the rig file (namespace camera_NN)',
+              minimum=1, maximum=99, read_only=True),
+    ParamSpec('rig_file', '', "site/rig file; '' = the default params/rig.yaml",
+              read_only=True),
+    ParamSpec('backend', 'sim', 'frame source', choices=('sim', 'hid'), read_only=True),
+    ParamSpec('start_enabled', True, 'start awake (false: wait for enable=true)'),
+    ParamSpec('poll_rate_hz', 250.0, 'rate of the timer that collects due frames', 'Hz',
+              minimum=10.0, maximum=2000.0, read_only=True),
+    ParamSpec('diagnostics_period_s', 1.0, 'period of /diagnostics and of the rate window',
+              's', minimum=0.1, maximum=60.0, read_only=True),
+    ParamSpec('rate_hz', WIIMOTE_RATE_HZ, 'nominal camera frame rate (paper: 100 Hz)', 'Hz',
+              minimum=1.0, maximum=1000.0, read_only=True),
+    ParamSpec('nominal_latency_s', _D.latency_mean_s,
+              'latency subtracted from the receipt time to estimate the capture time', 's',
+              minimum=0.0, maximum=1.0, read_only=True),
+    # ---- sim backend
+    ParamSpec('truth_source', 'scripted',
+              'sim: scripted = circular motion along the rig route; topic = '
+              '/winder/ground_truth', choices=('scripted', 'topic'), read_only=True),
+    ParamSpec('scripted_epoch_s', 0.0, 'sim scripted: time at which the winder is at the '
+              'route start azimuth', 's', read_only=True),
+    ParamSpec('truth_max_extrapolation_s', 0.1, 'sim topic: longest extrapolation past '
+              'the newest ground-truth sample', 's', minimum=0.0, maximum=5.0, read_only=True),
+    ParamSpec('seed', 0, 'sim: base random seed (streams are seeded with seed and camera id)',
+              minimum=0, maximum=2**31 - 1, read_only=True),
+    ParamSpec('pixel_noise_px', _D.pixel_noise_px, 'sim: std of the pixel noise', 'px',
+              minimum=0.0, maximum=100.0, read_only=True),
+    ParamSpec('quantize', True, 'sim: round to integer pixels like the Wiimote',
+              read_only=True),
+    ParamSpec('blob_size_at_1m', _D.blob_size_at_1m, 'sim: blob size at 1 m depth '
+              '(size = this / depth, 1..15)', '-', minimum=0.0, maximum=1000.0,
+              read_only=True),
+    ParamSpec('blob_miss_prob', _D.blob_miss_prob, 'sim: probability a visible marker is '
+              'missed in a frame', '-', minimum=0.0, maximum=1.0, read_only=True),
+    ParamSpec('ghost_prob', _D.ghost_prob, 'sim: probability of a ghost blob per frame', '-',
+              minimum=0.0, maximum=1.0, read_only=True),
+    ParamSpec('dropout_prob', _D.dropout_prob, 'sim: probability a frame is lost', '-',
+              minimum=0.0, maximum=1.0, read_only=True),
+    ParamSpec('latency_mean_s', _D.latency_mean_s, 'sim: mean transport latency', 's',
+              minimum=0.0, maximum=1.0, read_only=True),
+    ParamSpec('latency_jitter_s', _D.latency_jitter_s, 'sim: std of the latency', 's',
+              minimum=0.0, maximum=1.0, read_only=True),
+    ParamSpec('wake_delay_s', _D.wake_delay_s, 'sim: enable command -> earliest capture', 's',
+              minimum=0.0, maximum=10.0, read_only=True),
+    ParamSpec('shuffle_blobs', True, 'sim: random slot order per frame', read_only=True),
+    ParamSpec('clock_random', True, 'sim: draw phase, drift and offset from the seed '
+              '(false: use clock_phase_s, clock_drift_ppm, clock_offset_s)', read_only=True),
+    ParamSpec('clock_phase_s', 0.0, 'sim: capture time of frame 0 after node start', 's',
+              minimum=0.0, maximum=1.0, read_only=True),
+    ParamSpec('clock_drift_ppm', 0.0, 'sim: camera clock rate error', 'ppm',
+              minimum=-1000.0, maximum=1000.0, read_only=True),
+    ParamSpec('clock_offset_s', 0.0, 'sim: constant error of the stamps', 's',
+              minimum=-1.0, maximum=1.0, read_only=True),
+    ParamSpec('clock_drift_sigma_ppm', _D.drift_sigma_ppm, 'sim: spread of the seeded drift',
+              'ppm', minimum=0.0, maximum=1000.0, read_only=True),
+    ParamSpec('clock_offset_sigma_s', _D.clock_offset_sigma_s,
+              'sim: spread of the seeded stamp offset', 's', minimum=0.0, maximum=1.0,
+              read_only=True),
+    # ---- hid backend
+    ParamSpec('hid_device', '', "hid: '/dev/hidrawN', '' = first Wiimote found, 'fake' = "
+              'emulated Wiimote fed by the sim model', read_only=True),
+    ParamSpec('hid_sensitivity', 3, 'hid: IR sensitivity level (1-5 Wii levels, 6 = max)',
+              minimum=min(SENSITIVITY_BLOCKS), maximum=max(SENSITIVITY_BLOCKS),
+              read_only=True),
+    ParamSpec('hid_ack_timeout_s', 0.1, 'hid: wait for each acknowledgement', 's',
+              minimum=0.005, maximum=5.0, read_only=True),
+    ParamSpec('hid_max_retries', 3, 'hid: re-sends of an unacknowledged step', minimum=0,
+              maximum=100, read_only=True),
+    ParamSpec('hid_reconnect_interval_s', 1.0, 'hid: between attempts to reopen the device',
+              's', minimum=0.01, maximum=60.0, read_only=True),
+)
+
+
+class WiimoteDriverNode(Node):
+    """Publishes one camera's frames; sleeps and wakes on ``enable``."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        p = declare_parameters(self, SPECS)
+        self.p = p
+        self.site = load_rig_parameter(p['rig_file'])
+        try:
+            self.camera = self.site.camera(p['camera_id'])
+        except KeyError:
+            raise ParameterError(
+                f"node {self.get_name()!r}: parameter 'camera_id': camera {p['camera_id']} "
+                f'is not in the rig {self.site.source} (ids: '
+                f'{", ".join(str(i) for i in self.site.camera_ids)})') from None
+        self.enabled = bool(p['start_enabled'])
+        self.sim_params = self._sim_params(p)
+        self.truth_buffer: TruthBuffer | None = None
+        if p['truth_source'] == 'topic' and (p['backend'] == 'sim'
+                                             or p['hid_device'] == 'fake'):
+            self.truth_buffer = TruthBuffer(self.site.markers,
+                                            max_extrapolation_s=p['truth_max_extrapolation_s'])
+            self.create_subscription(Odometry, GROUND_TRUTH_TOPIC, self._on_truth,
+                                     RELIABLE_QOS)
+            truth = self.truth_buffer
+        else:
+            truth = ScriptedTruth(self.site.route, self.site.markers, p['scripted_epoch_s'])
+        now = self._now()
+        if p['backend'] == 'sim':
+            self.backend = SimulatedWiimote(self.camera, truth, self.sim_params, seed=p['seed'],
+                                            t0=now, enabled=self.enabled)
+        else:
+            if p['hid_device'] == 'fake':
+                transport = FakeWiimote(SimBlobSource(self.camera, truth, self.sim_params,
+                                                      p['seed']),
+                                        clock=self._now, rate_hz=p['rate_hz'],
+                                        latency_s=p['nominal_latency_s'])
+            else:
+                transport = HidrawTransport(p['hid_device'])
+            self.backend = HidWiimote(
+                self.camera.camera_id, transport, sensitivity=p['hid_sensitivity'],
+                nominal_latency_s=p['nominal_latency_s'], ack_timeout_s=p['hid_ack_timeout_s'],
+                max_retries=p['hid_max_retries'],
+                reconnect_interval_s=p['hid_reconnect_interval_s'], rate_hz=p['rate_hz'],
+                enabled=self.enabled)
+        self.blobs_pub = self.create_publisher(PolygonStamped, 'blobs', SENSOR_QOS)
+        self.info_pub = self.create_publisher(CameraInfo, 'camera_info', LATCHED_QOS)
+        self.info_pub.publish(camera_info_from_camera(self.camera, now))
+        self.create_subscription(Bool, 'enable', self._on_enable, LATCHED_QOS)
+        self.diag = DiagnosticsReporter(self, 'camera', hardware_id=self.camera.name,
+                                        period_s=p['diagnostics_period_s'])
+        self._window: deque[tuple[float, float]] = deque()   # (arrival, stamp) of frames
+        self._wake_cmd_t = math.nan
+        self._sleep_cmd_t = math.nan
+        self._last_frame_arrival = math.nan
+        self._warned: dict[str, float] = {}
+        self.create_timer(1.0 / p['poll_rate_hz'], self._poll)
+        self.create_timer(p['diagnostics_period_s'], self._update_diagnostics)
+        self.get_logger().info(
+            f'{self.camera.name}: backend {p["backend"]}'
+            + (f' (truth {p["truth_source"]})' if p['backend'] == 'sim' else
+               f' (device {p["hid_device"] or "auto"})')
+            + f', {"awake" if self.enabled else "asleep"}')
+
+    @staticmethod
+    def _sim_params(p: dict) -> SimParams:
+        rand = p['clock_random']
+        if not rand and p['clock_phase_s'] >= 1.0 / p['rate_hz']:
+            raise ParameterError(f"node {NODE_NAME!r}: parameter 'clock_phase_s': must be "
+                                 f'below one frame period ({1.0 / p["rate_hz"]} s)')
+        return SimParams(
+            rate_hz=p['rate_hz'],
+            phase_s=None if rand else p['clock_phase_s'],
+            drift_ppm=None if rand else p['clock_drift_ppm'],
+            drift_sigma_ppm=p['clock_drift_sigma_ppm'],
+            clock_offset_s=None if rand else p['clock_offset_s'],
+            clock_offset_sigma_s=p['clock_offset_sigma_s'],
+            pixel_noise_px=p['pixel_noise_px'], quantize=p['quantize'],
+            blob_size_at_1m=p['blob_size_at_1m'], blob_miss_prob=p['blob_miss_prob'],
+            ghost_prob=p['ghost_prob'], dropout_prob=p['dropout_prob'],
+            latency_mean_s=p['latency_mean_s'], latency_jitter_s=p['latency_jitter_s'],
+            nominal_latency_s=p['nominal_latency_s'], wake_delay_s=p['wake_delay_s'],
+            shuffle_blobs=p['shuffle_blobs'])
+
+    # ------------------------------------------------------------ helpers
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _warn(self, key: str, text: str, period_s: float = 5.0) -> None:
+        now = self._now()
+        if now - self._warned.get(key, -math.inf) >= period_s:
+            self._warned[key] = now
+            self.get_logger().warning(text)
+
+    # ------------------------------------------------------------ callbacks
+    def _on_truth(self, msg: Odometry) -> None:
+        s = state_from_odometry(msg)
+        if not self.truth_buffer.add(s['t'], s['x'], s['y'], s['z'], s['yaw']):
+            self.diag.count('truth_rejected')
+            self._warn('truth', f'{GROUND_TRUTH_TOPIC}: non-finite pose dropped')
+
+    def _on_enable(self, msg: Bool) -> None:
+        now = self._now()
+        enabled = bool(msg.data)
+        if enabled == self.enabled:
+            return
+        self.enabled = enabled
+        if enabled:
+            self._wake_cmd_t = now
+            self.diag.count('wake_commands')
+        else:
+            self._sleep_cmd_t = now
+            self.diag.count('sleep_commands')
+        self.backend.set_enabled(enabled, now)
+        self.get_logger().info(f'{self.camera.name}: {"wake" if enabled else "sleep"}')
+
+    def _poll(self) -> None:
+        now = self._now()
+        for frame in self.backend.frames_until(now):
+            self._publish(frame)
+
+    def _publish(self, frame: Frame) -> None:
+        if not (math.isfinite(frame.stamp) and np.isfinite(frame.blobs).all()):
+            self.diag.count('nonfinite_frames')
+            self._warn('nonfinite', f'{self.camera.name}: non-finite frame dropped')
+            return
+        self.blobs_pub.publish(blobs_to_polygon(frame.stamp, self.camera.optical_frame,
+                                                frame.blobs))
+        self.diag.count('frames_published')
+        self._window.append((frame.arrival_time, frame.stamp))
+        self._last_frame_arrival = frame.arrival_time
+        if math.isfinite(self._wake_cmd_t):
+            self.diag.set_value('wake_up_time_s', frame.arrival_time - self._wake_cmd_t)
+            self._wake_cmd_t = math.nan
+
+    def _update_diagnostics(self) -> None:
+        now = self._now()
+        period = self.p['diagnostics_period_s']
+        while self._window and self._window[0][0] < now - period:
+            self._window.popleft()
+        self.diag.set_value('frame_rate_hz', len(self._window) / period)
+        if len(self._window) >= 2:
+            span = self._window[-1][1] - self._window[0][1]
+            if span > 0:
+                self.diag.set_value('stamp_rate_hz', (len(self._window) - 1) / span)
+        self.diag.set_value('enabled', self.enabled)
+        backend = self.backend
+        if isinstance(backend, SimulatedWiimote):
+            st = backend.stats
+            state = 'streaming' if self.enabled else 'asleep'
+            self.diag.set_value('connection', state)
+            self.diag.set_value('frames_dropped', st.dropped)
+            self.diag.set_value('rejected_reports', 0)
+            self.diag.set_value('blobs_clipped', st.blobs_clipped)
+            self.diag.set_value('blobs_capped', st.blobs_capped)
+            self.diag.set_value('frames_without_truth', st.no_truth)
+            self.diag.set_value('clock_phase_s', backend.phase_s)
+            self.diag.set_value('clock_drift_ppm', backend.drift_ppm)
+            self.diag.set_value('clock_offset_s', backend.clock_offset_s)
+            self.diag.set_status(OK, state)
+        else:
+            st = backend.stats
+            self.diag.set_value('connection', backend.state)
+            self.diag.set_value('frames_dropped', st['estimated_drops'])
+            self.diag.set_value('rejected_reports', st['rejected_reports'])
+            for key in ('reconnects', 'disconnects', 'ack_retries', 'ack_errors',
+                        'sequence_failures', 'invalid_slots', 'mode_resent'):
+                self.diag.set_value(key, st[key])
+            if backend.state in ('disconnected', 'failed'):
+                self.diag.set_status(ERROR, f'{backend.state}: {backend.last_error}')
+            elif backend.state in ('configuring', 'sleeping'):
+                self.diag.set_status(WARN, backend.state)
+            else:
+                self.diag.set_status(OK, backend.state)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point (``ros2 run wiimote_driver wiimote_driver``)."""
+    return run_node(WiimoteDriverNode, executable=NODE_NAME,
+                    summary='\n\n'.join(__doc__.split('\n\n')[:4]),
+                    specs=SPECS, argv=argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
