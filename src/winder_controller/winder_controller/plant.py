@@ -236,6 +236,10 @@ class WinderPlant:
             z = self._lay_z + self.mandrel.rise_rate * (self._t - data[:, 0])
         return np.column_stack([data[:, 1], data[:, 2], z])
 
+    def helix_stamps(self) -> np.ndarray:
+        """(N,) float64 lay times (s) of the ``helix_points`` rows."""
+        return np.array([item[0] for item in self._helix], dtype=float)
+
     # ------------------------------------------------------------ dynamics
     def saturate(self, cmd_v: float, cmd_w: float) -> tuple[float, float]:
         """Clip a command to the speed and yaw-rate limits."""

@@ -1,0 +1,211 @@
+"""winder_controller: drives the winder along the designated route from /winder/odom.
+
+Subscribes ``/winder/odom`` (nav_msgs/Odometry, RELIABLE; the estimator's output,
+never the ground truth); publishes ``/winder/cmd_vel`` (geometry_msgs/Twist,
+RELIABLE) at ``control_rate`` and ``/winder/control_signals``
+(std_msgs/Float64MultiArray, RELIABLE, one row in the order of
+``controller_core.SIGNAL_FIELDS``, named in ``layout.dim[0].label``); serves
+``~/enable_winding`` (std_srvs/SetBool). The law, limits and watchdog live in
+the ROS-free ``controller_core``.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+import dataclasses
+import math
+import sys
+
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import SetBool
+
+from lsvls_ros.conversions import pose_covariance_6x6, state_from_odometry
+from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
+from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.qos import RELIABLE_QOS
+from lsvls_ros.runner import run_node
+from lsvls_ros.site import load_rig_parameter
+from winder_controller.control_law import CommandLimits, ControlGains, Mode
+from winder_controller.controller_core import CoreOutput, SIGNAL_FIELDS, WinderControllerCore
+from winder_controller.ros_util import shutdown_safe
+from winder_controller.watchdog import OdometryWatchdog
+
+NODE_NAME = 'winder_controller'
+
+SPECS = (
+    ParamSpec('rig_file', '', "site file with the route; '' = params/rig.yaml", read_only=True),
+    ParamSpec('route_radius', 0.0, "route radius override (0 = the rig file's)", 'm', 0.0,
+              1000.0, read_only=True),
+    ParamSpec('lap_period', 0.0, "lap period override (0 = the rig file's, 17.94 s by "
+              'default)', 's', 0.0, 100000.0, read_only=True),
+    ParamSpec('control_rate', 50.0, 'cmd_vel and control_signals rate', 'Hz', 50.0, 100.0,
+              read_only=True),
+    ParamSpec('field_gain', 2.5, 'k: desired approach angle atan(k e / R)', '-', 0.01, 100.0,
+              read_only=True),
+    ParamSpec('heading_gain', 3.0, 'k_theta: heading-error feedback', '1/s', 0.01, 100.0,
+              read_only=True),
+    ParamSpec('max_speed', 1.0, 'speed limit of the command', 'm/s', 0.01, 20.0,
+              read_only=True),
+    ParamSpec('approach_speed', 0.0, 'speed while driving onto the route (0 = route speed)',
+              'm/s', 0.0, 20.0, read_only=True),
+    ParamSpec('max_acceleration', 0.5, 'acceleration limit of the command', 'm/s^2', 0.01,
+              100.0, read_only=True),
+    ParamSpec('max_yaw_rate', 1.0, 'yaw-rate limit of the command', 'rad/s', 0.01, 20.0,
+              read_only=True),
+    ParamSpec('max_yaw_acceleration', 2.0, 'yaw-acceleration limit of the command',
+              'rad/s^2', 0.01, 1000.0, read_only=True),
+    ParamSpec('wheelbase', 0.5, 'bicycle-model wheelbase for the steering angle', 'm', 0.01,
+              20.0, read_only=True),
+    ParamSpec('max_steering_angle', 0.6, 'steering-angle limit (|w| <= |v| tan(d)/L)', 'rad',
+              0.01, 1.5, read_only=True),
+    ParamSpec('follow_tolerance', 0.02, 'cross-track error below which the mode is FOLLOW',
+              'm', 0.0001, 10.0, read_only=True),
+    ParamSpec('odom_timeout', 0.2, 'odometry older than this stops the winder', 's', 0.005,
+              10.0, read_only=True),
+    ParamSpec('max_position_variance', 0.01, 'odometry with a larger max(cov_xx, cov_yy) '
+              'stops the winder', 'm^2', 1e-9, 1e6, read_only=True),
+    ParamSpec('predict_latency', True, 'predict the odometry pose forward to the control time',
+              read_only=True),
+    ParamSpec('autostart', True, 'start winding at once (else wait for enable_winding)',
+              read_only=True),
+)
+
+
+class WinderControllerNode(Node):
+    """Thin wrapper: parameters, messages and the service around ``WinderControllerCore``."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        p = declare_parameters(self, SPECS)
+        site = load_rig_parameter(p['rig_file'])
+        route = site.route
+        try:
+            if p['route_radius'] > 0.0:
+                route = dataclasses.replace(route, radius=p['route_radius'])
+            if p['lap_period'] > 0.0:
+                route = dataclasses.replace(route, lap_period=p['lap_period'])
+            self._core = WinderControllerCore(
+                route, ControlGains(p['field_gain'], p['heading_gain']),
+                CommandLimits(p['max_speed'], p['max_acceleration'], p['max_yaw_rate'],
+                              p['max_yaw_acceleration'], p['wheelbase'],
+                              p['max_steering_angle']),
+                OdometryWatchdog(p['odom_timeout'], p['max_position_variance']),
+                enabled=p['autostart'], predict=p['predict_latency'],
+                approach_speed=p['approach_speed'] or None,
+                follow_tolerance=p['follow_tolerance'])
+        except ValueError as exc:
+            raise ParameterError(f'node {NODE_NAME!r}: {exc}') from exc
+        self._route = route
+        self._pub_cmd = self.create_publisher(Twist, '/winder/cmd_vel', RELIABLE_QOS)
+        self._pub_signals = self.create_publisher(Float64MultiArray, '/winder/control_signals',
+                                                  RELIABLE_QOS)
+        self.create_subscription(Odometry, '/winder/odom', self._on_odom, RELIABLE_QOS)
+        self.create_service(SetBool, '~/enable_winding', self._on_enable)
+        self._diag = DiagnosticsReporter(self, 'route following', hardware_id='winder')
+        self._layout_label = ','.join(SIGNAL_FIELDS)
+        window = max(2, round(route.lap_period * p['control_rate']))
+        self._errors: deque[float] = deque(maxlen=window)
+        self._last_reason = ''
+        self._last: CoreOutput | None = None
+        self._timer = self.create_timer(1.0 / p['control_rate'], self._on_tick)
+        self._diag_timer = self.create_timer(1.0, self._update_diagnostics)
+        self.get_logger().info(
+            f'winder_controller: route R={route.radius:.3f} m about ({route.centre_x:.3f}, '
+            f'{route.centre_y:.3f}), lap {route.lap_period:.3f} s, speed {route.speed:.4f} m/s'
+            f', {"winding" if p["autostart"] else "waiting for enable_winding"}')
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_odom(self, msg: Odometry) -> None:
+        now = self._now()
+        s = state_from_odometry(msg)
+        cov = pose_covariance_6x6(msg)
+        variance = float(max(cov[0, 0], cov[1, 1]))
+        self._diag.count('odom_received')
+        if not self._core.on_odometry(s['t'], s['x'], s['y'], s['yaw'], s['v_forward'],
+                                      s['yaw_rate'], variance, now):
+            self._diag.count('odom_not_good')
+            reason = self._core.watchdog.check(now).reason or 'non-finite odometry'
+            self.get_logger().warn(f'winder_controller: odometry refused: {reason}',
+                                   throttle_duration_sec=2.0)
+
+    def _on_enable(self, request: SetBool.Request, response: SetBool.Response
+                   ) -> SetBool.Response:
+        self._core.set_enabled(request.data)
+        response.success = True
+        response.message = 'winding started' if request.data else 'winding stopping'
+        self.get_logger().info(f'winder_controller: {response.message}')
+        return response
+
+    @shutdown_safe
+    def _on_tick(self) -> None:
+        out = self._core.tick(self._now())
+        self._last = out
+        cmd = Twist()
+        cmd.linear.x = float(out.control.v)
+        cmd.angular.z = float(out.control.w)
+        self._pub_cmd.publish(cmd)
+        sig = Float64MultiArray()
+        sig.layout.dim = [MultiArrayDimension(label=self._layout_label, size=len(SIGNAL_FIELDS),
+                                              stride=len(SIGNAL_FIELDS))]
+        sig.data = [float(v) for v in out.signal_array()]
+        self._pub_signals.publish(sig)
+        if out.control.mode == Mode.FOLLOW and out.control.errors is not None:
+            self._errors.append(out.control.errors.cross_track)
+        if out.watchdog.reason != self._last_reason:
+            if out.watchdog.ok:
+                self.get_logger().info('winder_controller: odometry good: steering')
+            else:
+                self.get_logger().warn(f'winder_controller: zero command: '
+                                       f'{out.watchdog.reason}')
+            self._last_reason = out.watchdog.reason
+
+    @shutdown_safe
+    def _update_diagnostics(self) -> None:
+        out = self._last
+        if out is None:
+            return
+        d = self._diag
+        d.set_value('mode', out.control.mode.name)
+        d.set_value('winding_enabled', self._core.enabled)
+        d.set_value('watchdog_ok', out.watchdog.ok)
+        d.set_value('watchdog_trips', self._core.watchdog.trips)
+        d.set_value('odom_age', out.watchdog.age if math.isfinite(out.watchdog.age) else -1.0)
+        d.set_value('cmd_v', out.control.v)
+        d.set_value('cmd_w', out.control.w)
+        d.set_value('steering_angle', out.control.signals.steering_angle)
+        if out.control.errors is not None:
+            d.set_value('cross_track_error', out.control.errors.cross_track)
+            d.set_value('heading_error', out.control.errors.heading)
+        if self._errors:
+            rms = math.sqrt(sum(e * e for e in self._errors) / len(self._errors))
+            d.set_value('cross_track_rms_last_lap', rms)
+        if not out.watchdog.ok:
+            d.set_status(ERROR, f'stopped: {out.watchdog.reason}')
+        elif out.control.mode == Mode.APPROACH:
+            d.set_status(WARN, 'driving onto the route')
+        else:
+            d.set_status(OK, out.control.mode.name.lower())
+
+    def destroy_node(self) -> None:
+        """Send one zero command before going away."""
+        try:
+            self._pub_cmd.publish(Twist())
+        except Exception:  # noqa: BLE001 - the context may already be shut down
+            pass
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point ``winder_controller``."""
+    return run_node(WinderControllerNode, executable='winder_controller', specs=SPECS,
+                    argv=argv, summary='Route-following controller of the filament winder '
+                                       '(reads /winder/odom, writes /winder/cmd_vel).')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

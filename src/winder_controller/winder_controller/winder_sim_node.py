@@ -1,0 +1,269 @@
+"""winder_sim: the simulated filament winder (the plant) with ground truth.
+
+Subscribes ``/winder/cmd_vel`` (geometry_msgs/Twist, RELIABLE); publishes
+``/winder/ground_truth`` (nav_msgs/Odometry, RELIABLE, every step),
+``/winder/markers_true`` (geometry_msgs/PoseArray p1, p2, p3, every step),
+``/winder/helix`` (nav_msgs/Path, LATCHED, at ``helix_publish_rate``),
+``~/applied_cmd`` (geometry_msgs/TwistStamped: the command the plant is
+integrating and the simulator time it took effect; published when it changes)
+and, with ``publish_clock``, ``/clock``. The model is ``winder_controller.plant``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from lsvls_core.route import CircularRoute
+from lsvls_ros.conversions import odometry_from_state, seconds_to_stamp, yaw_to_quaternion
+from lsvls_ros.diagnostics import DiagnosticsReporter, WARN
+from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
+from lsvls_ros.runner import run_node
+from lsvls_ros.site import load_rig_parameter
+from winder_controller.plant import MandrelModel, PlantLimits, WinderPlant, WinderState
+from winder_controller.ros_util import shutdown_safe
+
+NODE_NAME = 'winder_sim'
+
+SPECS = (
+    ParamSpec('rig_file', '', 'site file with the route and the marker layout; '
+              "'' = params/rig.yaml", read_only=True),
+    ParamSpec('base_frame', 'winder_base', 'child frame of the ground-truth odometry',
+              read_only=True),
+    ParamSpec('rate', 200.0, 'integration and ground-truth publishing rate', 'Hz',
+              100.0, 2000.0, read_only=True),
+    ParamSpec('publish_clock', False, 'publish /clock and run on simulated time '
+              '(fixed steps of 1/rate, paced by time_scale)', read_only=True),
+    ParamSpec('time_scale', 1.0, 'real-time factor with publish_clock (2.0 = twice as fast '
+              'as the wall clock)', '-', 0.01, 100.0, read_only=True),
+    ParamSpec('max_speed', 1.5, 'forward speed limit of the winder', 'm/s', 0.01, 20.0),
+    ParamSpec('max_reverse_speed', 0.5, 'reverse speed limit (0 = cannot reverse)', 'm/s',
+              0.0, 20.0),
+    ParamSpec('max_acceleration', 1.0, 'acceleration limit |dv/dt|', 'm/s^2', 0.01, 100.0),
+    ParamSpec('max_yaw_rate', 1.5, 'yaw-rate limit |w|', 'rad/s', 0.01, 20.0),
+    ParamSpec('max_yaw_acceleration', 4.0, 'yaw acceleration limit |dw/dt|', 'rad/s^2',
+              0.01, 1000.0),
+    ParamSpec('actuator_time_constant', 0.05, 'first-order lag of speed and yaw rate '
+              '(0 = none)', 's', 0.0, 5.0),
+    ParamSpec('cmd_timeout', 0.5, 'a command older than this is replaced by zero', 's',
+              0.01, 60.0),
+    ParamSpec('start_on_route', True, 'start on the route at initial_azimuth, heading along '
+              'it; false = at initial_x, initial_y, initial_yaw', read_only=True),
+    ParamSpec('initial_azimuth', 0.0, 'start azimuth about the route centre', 'rad',
+              -10.0, 10.0, read_only=True),
+    ParamSpec('initial_x', 0.0, 'start x of P (start_on_route false)', 'm', -1000.0, 1000.0,
+              read_only=True),
+    ParamSpec('initial_y', 0.0, 'start y of P (start_on_route false)', 'm', -1000.0, 1000.0,
+              read_only=True),
+    ParamSpec('initial_yaw', 0.0, 'start heading (start_on_route false)', 'rad', -10.0, 10.0,
+              read_only=True),
+    ParamSpec('initial_speed', 0.0, 'start forward speed', 'm/s', -20.0, 20.0,
+              read_only=True),
+    ParamSpec('mandrel_rise_rate', 0.005, 'vertical speed of the rising mandrel (helix pitch '
+              '= rate x lap period)', 'm/s', 0.0, 1.0, read_only=True),
+    ParamSpec('helix_sample_period', 0.05, 'time between recorded fibre points', 's',
+              0.001, 10.0, read_only=True),
+    ParamSpec('helix_max_points', 4000, 'fibre points kept and published', '-', 2, 100000,
+              read_only=True),
+    ParamSpec('helix_publish_rate', 1.0, 'nav_msgs/Path publishing rate', 'Hz', 0.01, 50.0,
+              read_only=True),
+)
+
+
+class WinderSimNode(Node):
+    """Thin wrapper: parameters and messages around ``WinderPlant``."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        p = declare_parameters(self, SPECS)
+        site = load_rig_parameter(p['rig_file'])
+        self._frame = site.frame_id
+        self._base_frame = p['base_frame']
+        self._route: CircularRoute = site.route
+        try:
+            limits = PlantLimits(p['max_speed'], p['max_reverse_speed'], p['max_acceleration'],
+                                 p['max_yaw_rate'], p['max_yaw_acceleration'],
+                                 p['actuator_time_constant'])
+            mandrel = MandrelModel(p['mandrel_rise_rate'], None, p['helix_sample_period'],
+                                   p['helix_max_points'])
+        except ValueError as exc:
+            raise ParameterError(f'node {NODE_NAME!r}: {exc}') from exc
+        self._dt = 1.0 / p['rate']
+        self._publish_clock = p['publish_clock']
+        self._time_scale = p['time_scale']
+        self._cmd_timeout = p['cmd_timeout']
+        if self._publish_clock and self.get_parameter('use_sim_time').value:
+            raise ParameterError(f'node {NODE_NAME!r}: publish_clock and use_sim_time are both '
+                                 f'true: the simulator is the clock source; do not give it '
+                                 f'use_sim_time')
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        t0 = Clock(clock_type=ClockType.SYSTEM_TIME).now().nanoseconds * 1e-9 \
+            if self._publish_clock else self._now()
+        if p['start_on_route']:
+            self._plant = WinderPlant.on_route(self._route, azimuth=p['initial_azimuth'],
+                                               speed=p['initial_speed'], t0=t0, limits=limits,
+                                               layout=site.markers, mandrel=mandrel)
+        else:
+            yaw = p['initial_yaw']
+            self._plant = WinderPlant(limits=limits, layout=site.markers, mandrel=mandrel,
+                                      initial=WinderState(t0, p['initial_x'], p['initial_y'],
+                                                          self._route.height, yaw,
+                                                          p['initial_speed'], 0.0))
+        self._cmd = (0.0, 0.0)
+        self._cmd_time = -math.inf
+        self._timed_out = True
+        self._applied: tuple[float, float] | None = None
+        self._wall_start = self._wall.now().nanoseconds * 1e-9
+        self._steps = 0
+
+        self._pub_odom = self.create_publisher(Odometry, '/winder/ground_truth', RELIABLE_QOS)
+        self._pub_markers = self.create_publisher(PoseArray, '/winder/markers_true',
+                                                  RELIABLE_QOS)
+        self._pub_helix = self.create_publisher(Path, '/winder/helix', LATCHED_QOS)
+        self._pub_applied = self.create_publisher(TwistStamped, '~/applied_cmd', RELIABLE_QOS)
+        self._pub_clock = (self.create_publisher(ClockMsg, '/clock', 10)
+                           if self._publish_clock else None)
+        self.create_subscription(Twist, '/winder/cmd_vel', self._on_cmd, RELIABLE_QOS)
+        self._diag = DiagnosticsReporter(self, 'plant', hardware_id='winder')
+        self._helix_every = max(1, round(p['rate'] / p['helix_publish_rate']))
+        if self._publish_clock:
+            self._timer = self.create_timer(self._dt / self._time_scale, self._on_tick,
+                                            clock=self._wall)
+        else:
+            self._timer = self.create_timer(self._dt, self._on_tick)
+        self._publish(self._plant.state)
+        self._publish_helix()
+        timing = (f'simulated time x{self._time_scale:.3g}' if self._publish_clock
+                  else 'real time')
+        self.get_logger().info(f'winder_sim: {p["rate"]:.0f} Hz, {timing}, route '
+                               f'R={self._route.radius:.3f} m, start {self._plant.state}')
+
+    # ------------------------------------------------------------ time
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def sim_time(self) -> float:
+        """The simulator's time, s (= the plant's)."""
+        return self._plant.time
+
+    # ------------------------------------------------------------ callbacks
+    def _on_cmd(self, msg: Twist) -> None:
+        v, w = msg.linear.x, msg.angular.z
+        if not (math.isfinite(v) and math.isfinite(w)):
+            self._diag.count('cmd_rejected_nonfinite')
+            self.get_logger().warn('winder_sim: non-finite cmd_vel replaced by zero',
+                                   throttle_duration_sec=5.0)
+            v, w = 0.0, 0.0
+        self._diag.count('cmd_received')
+        self._cmd = (float(v), float(w))
+        self._cmd_time = self._plant.time if self._publish_clock else self._now()
+
+    @shutdown_safe
+    def _on_tick(self) -> None:
+        if self._publish_clock:
+            target = self._plant.time + self._dt
+        else:
+            target = self._now()
+            if target - self._plant.time > 1.0 or target < self._plant.time:
+                # clock jump (or a stall of more than a second): re-anchor, do not integrate
+                self._diag.count('clock_jumps')
+                self.get_logger().warn('winder_sim: clock jumped; holding the state',
+                                       throttle_duration_sec=5.0)
+                self._plant = self._reanchor(target)
+                return
+        if target <= self._plant.time:
+            return
+        cmd = self._cmd
+        if self._plant.time - self._cmd_time > self._cmd_timeout:
+            if not self._timed_out:
+                self._diag.count('cmd_timeouts')
+            self._timed_out = True
+            cmd = (0.0, 0.0)
+        else:
+            self._timed_out = False
+        applied = self._plant.saturate(*cmd)
+        if applied != self._applied:
+            self._applied = applied
+            out = TwistStamped()
+            out.header.stamp = seconds_to_stamp(self._plant.time)
+            out.header.frame_id = self._base_frame
+            out.twist.linear.x, out.twist.angular.z = applied
+            self._pub_applied.publish(out)
+        state = self._plant.step(target - self._plant.time, *cmd)
+        self._steps += 1
+        if self._pub_clock is not None:
+            self._pub_clock.publish(ClockMsg(clock=seconds_to_stamp(state.t)))
+        self._publish(state)
+        if self._steps % self._helix_every == 0:
+            self._publish_helix()
+            self._update_diagnostics(state)
+
+    def _reanchor(self, t: float) -> WinderPlant:
+        s = self._plant.state
+        plant = WinderPlant(limits=self._plant.limits, layout=self._plant.layout,
+                            mandrel=self._plant.mandrel,
+                            initial=WinderState(t, s.x, s.y, s.z, s.yaw, s.v, s.w),
+                            max_substep=self._plant.max_substep)
+        return plant
+
+    # ------------------------------------------------------------ output
+    def _publish(self, s: WinderState) -> None:
+        self._pub_odom.publish(odometry_from_state(
+            s.t, self._frame, self._base_frame, x=s.x, y=s.y, z=s.z, yaw=s.yaw, vx=s.vx,
+            vy=s.vy, vz=0.0, yaw_rate=s.w))
+        msg = PoseArray()
+        msg.header.stamp = seconds_to_stamp(s.t)
+        msg.header.frame_id = self._frame
+        q = yaw_to_quaternion(s.yaw)
+        for point in self._plant.markers():
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.position.z = (float(c) for c in point)
+            pose.orientation = q
+            msg.poses.append(pose)
+        self._pub_markers.publish(msg)
+
+    def _publish_helix(self) -> None:
+        msg = Path()
+        msg.header.stamp = seconds_to_stamp(self._plant.time)
+        msg.header.frame_id = self._frame
+        for t, point in zip(self._plant.helix_stamps(), self._plant.helix_points()):
+            pose = PoseStamped()
+            pose.header.stamp = seconds_to_stamp(float(t))
+            pose.header.frame_id = self._frame
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = \
+                (float(c) for c in point)
+            pose.pose.orientation.w = 1.0
+            msg.poses.append(pose)
+        self._pub_helix.publish(msg)
+
+    def _update_diagnostics(self, s: WinderState) -> None:
+        wall = self._wall.now().nanoseconds * 1e-9 - self._wall_start
+        sim = s.t - self._plant.initial.t
+        self._diag.set_value('sim_time', s.t)
+        self._diag.set_value('speed', s.v)
+        self._diag.set_value('yaw_rate', s.w)
+        self._diag.set_value('real_time_factor', sim / wall if wall > 0 else 0.0)
+        self._diag.set_value('mandrel_rise', self._plant.mandrel_height())
+        self._diag.set_value('steps', self._steps)
+        if self._timed_out:
+            self._diag.set_status(WARN, 'no recent cmd_vel: holding zero command')
+        else:
+            self._diag.set_status(0, 'ok')
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point ``winder_sim``."""
+    return run_node(WinderSimNode, executable='winder_sim', specs=SPECS, argv=argv,
+                    summary='Kinematic filament-winder simulator with ground truth, markers '
+                            'and the fibre helix.')
+
+
+if __name__ == '__main__':
+    sys.exit(main())
