@@ -376,6 +376,11 @@ class SimulatedWiimote:
         k = math.ceil((t - self.t0 - self.phase_s) / self.actual_period_s - 1e-9)
         return max(0, int(k))
 
+    @property
+    def in_flight(self) -> int:
+        """Frames captured but not yet arrived at the host."""
+        return len(self._pending)
+
     # ------------------------------------------------------------ sleep / wake
     def set_enabled(self, enabled: bool, t: float) -> None:
         """Wake (True) or put to sleep (False) at true time ``t`` (s).
