@@ -1,0 +1,152 @@
+"""Multi-view geometry in numpy: fundamental matrices, batched N-view DLT, Gauss-Newton.
+
+Conventions
+-----------
+* ``P`` are (3, 4) projection matrices mapping homogeneous **world** points
+  (``map``, metres) to homogeneous pixels, as ``PinholeCamera.projection_matrix``.
+* Batched functions take ``P`` of shape (B, V, 3, 4), pixels ``uv`` (B, V, 2)
+  and a view ``mask`` (B, V) bool: B independent points, each observed in up
+  to V views; masked-out views are ignored (their P and uv may be anything
+  finite).
+* A point needs at least two unmasked views; with fewer the result is NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def camera_centre(P: np.ndarray) -> np.ndarray:
+    """(3,) world position of the centre of a finite camera with (3, 4) ``P``."""
+    return -np.linalg.solve(P[:, :3], P[:, 3])
+
+
+def fundamental_matrix(P1: np.ndarray, P2: np.ndarray) -> np.ndarray:
+    """(3, 3) F with x2^T F x1 = 0 for homogeneous pixels x1 of camera 1, x2 of camera 2.
+
+    F = [e2]_x P2 P1^+, e2 = P2 C1 (Hartley & Zisserman eq. 9.1); scaled to unit
+    Frobenius norm.
+    """
+    c1 = np.append(camera_centre(P1), 1.0)
+    e2 = P2 @ c1
+    ex = np.array([[0.0, -e2[2], e2[1]], [e2[2], 0.0, -e2[0]], [-e2[1], e2[0], 0.0]])
+    F = ex @ P2 @ np.linalg.pinv(P1)
+    return F / np.linalg.norm(F)
+
+
+def epipolar_distance(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """Symmetric epipolar distance (px) of pixel pairs, the larger of the two point-line ones.
+
+    ``F`` (..., 3, 3) maps camera-1 pixels to lines in camera 2; ``x1``, ``x2``
+    (..., 2) pixels. Returns (...,).
+    """
+    h1 = np.concatenate([x1, np.ones(x1.shape[:-1] + (1,))], axis=-1)
+    h2 = np.concatenate([x2, np.ones(x2.shape[:-1] + (1,))], axis=-1)
+    l2 = np.einsum('...ij,...j->...i', F, h1)
+    l1 = np.einsum('...ji,...j->...i', F, h2)
+    alg = np.abs(np.einsum('...i,...i->...', h2, l2))
+    d2 = alg / np.maximum(np.hypot(l2[..., 0], l2[..., 1]), 1e-300)
+    d1 = alg / np.maximum(np.hypot(l1[..., 0], l1[..., 1]), 1e-300)
+    return np.maximum(d1, d2)
+
+
+def dlt_triangulate(P: np.ndarray, uv: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Linear N-view triangulation (DLT), batched.
+
+    ``P`` (B, V, 3, 4), ``uv`` (B, V, 2) px, ``mask`` (B, V) bool. Returns (B, 3)
+    world points (metres); NaN rows where fewer than two views are unmasked or
+    the system is singular. Each view gives the rows u P3 - P1 and v P3 - P2,
+    normalised to unit length; the point is the least-squares solution with
+    X4 = 1 (inhomogeneous DLT, exact for finite points such as the markers),
+    solved through the 3x3 normal equations (a singular system gives NaN).
+    """
+    rows = np.concatenate([uv[..., 0, None] * P[..., 2, :] - P[..., 0, :],
+                           uv[..., 1, None] * P[..., 2, :] - P[..., 1, :]], axis=1)
+    m = np.concatenate([mask, mask], axis=1)
+    norm = np.sqrt((rows * rows).sum(axis=-1))
+    rows = rows * (m / np.where(norm > 0, norm, 1.0))[..., None]
+    At = rows[..., :3].transpose(0, 2, 1)
+    AtA = At @ rows[..., :3]
+    Atb = -(At @ rows[..., 3:4])
+    few = mask.sum(axis=1) < 2
+    if few.any():
+        AtA[few] = np.eye(3)
+    try:
+        X = np.linalg.solve(AtA, Atb)[..., 0]
+    except np.linalg.LinAlgError:
+        X = np.einsum('bij,bj->bi', np.linalg.pinv(AtA), Atb[..., 0])
+        X[np.abs(np.linalg.det(AtA)) < 1e-18] = np.nan
+    X[few] = np.nan
+    return X
+
+
+def project_batch(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project (B, 3) points with (B, V, 3, 4) or (V, 3, 4) P.
+
+    Returns ((B, V, 2) px, (B, V) depth scale w; w <= 0 means behind the camera,
+    and its pixels are then meaningless but finite).
+    """
+    if P.ndim == 3:
+        p = np.einsum('vij,bj->bvi', P[..., :3], X) + P[None, :, :, 3]
+    else:
+        p = np.einsum('bvij,bj->bvi', P[..., :3], X) + P[..., 3]
+    w = p[..., 2]
+    ws = np.where(np.abs(w) > 1e-12, w, 1e-12)
+    return p[..., :2] / ws[..., None], w
+
+
+def reprojection_jacobian(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                  np.ndarray]:
+    """Projections (B, V, 2), depth scales (B, V) and Jacobians d(u, v)/dX (B, V, 2, 3).
+
+    ``P`` (B, V, 3, 4) or (V, 3, 4) shared by the batch.
+    """
+    uv, w = project_batch(P, X)
+    ws = np.where(np.abs(w) > 1e-12, w, 1e-12)
+    Pb = P if P.ndim == 4 else P[None]
+    J = (Pb[..., :2, :3] - uv[..., :, None] * Pb[..., 2:3, :3]) / ws[..., None, None]
+    return uv, w, J
+
+
+def refine_points(P: np.ndarray, uv: np.ndarray, mask: np.ndarray, X0: np.ndarray, *,
+                  iterations: int = 2, weights: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gauss-Newton minimisation of the (weighted) reprojection error, batched over B points.
+
+    ``P`` (B, V, 3, 4) or (V, 3, 4); ``weights`` (B, V) inverse variance scale of
+    each view (1 = nominal pixel noise), default 1. Returns (X (B, 3) m,
+    J^T W J (B, 3, 3) in px^-2 m^-2 units of the nominal noise at X, residuals
+    (B, V, 2) px, zero for masked views). A point whose cost would grow keeps X0.
+    From a DLT start two iterations reach the minimum to well below a micrometre.
+    """
+    X = np.array(X0, dtype=float)
+    wts = mask.astype(float) if weights is None else np.where(mask, weights, 0.0)
+    for it in range(iterations):
+        proj, _, J = reprojection_jacobian(P, X)
+        r = (uv - proj) * mask[..., None]
+        JW = J * wts[..., None, None]
+        JtJ = np.einsum('bvki,bvkj->bij', JW, J)
+        Jtr = np.einsum('bvki,bvk->bi', JW, r)
+        X = X + np.linalg.solve(JtJ, Jtr[..., None])[..., 0]
+        if it == 0:
+            cost0 = np.einsum('bvk,bvk,bv->b', r, r, wts)
+            X_start = X0
+    proj, _, J = reprojection_jacobian(P, X)
+    r = (uv - proj) * mask[..., None]
+    JW = J * wts[..., None, None]
+    JtJ = np.einsum('bvki,bvkj->bij', JW, J)
+    if iterations:
+        cost = np.einsum('bvk,bvk,bv->b', r, r, wts)
+        worse = ~(cost <= cost0 * (1.0 + 1e-9) + 1e-12)
+        if worse.any():
+            X[worse] = X_start[worse]
+            proj, _, J = reprojection_jacobian(P, X)
+            r = (uv - proj) * mask[..., None]
+            JW = J * wts[..., None, None]
+            JtJ = np.einsum('bvki,bvkj->bij', JW, J)
+    return X, JtJ, r
+
+
+def point_covariance(JtJ: np.ndarray, pixel_sigma: float) -> np.ndarray:
+    """(B, 3, 3) m^2 covariance (J^T Sigma_px^-1 J)^-1, isotropic pixel noise ``pixel_sigma``."""
+    return np.linalg.inv(JtJ) * (pixel_sigma ** 2)

@@ -1,0 +1,554 @@
+"""Synchronising the frames of free-running 100 Hz cameras into frame sets (ROS-free).
+
+Every Wiimote runs its own 100 Hz clock: its frames are regularly spaced in the
+camera's time base, but the host stamps them with jitter, and the phases of two
+cameras are unrelated (up to half a period, 5 ms, apart with nearest-frame
+pairing). ``FrameSynchroniser`` does three things per camera and per set:
+
+1. **Clock model.** Each camera's stamps are fitted online by a straight line
+   ``t(n) = a + b n`` over its frame index ``n`` (exponentially forgotten
+   weighted least squares with a weak prior of the nominal period on ``b``).
+   The index comes from the model: a dropout of k frames advances ``n`` by
+   ``round(gap / b)``. Stamps whose residual exceeds ``outlier_sigma`` times the
+   running jitter estimate are kept out of the fit. The *corrected* stamp of a
+   frame is ``a + b n``: the jitter is averaged away and drift is followed.
+   A silence longer than ``reset_gap`` (camera slept, woke) restarts the model.
+2. **Approximate-time grouping.** Sets are made on a regular epoch grid
+   ``k * period`` of the host clock. A camera joins the set of epoch ``e`` when
+   it has a frame within ``slop`` of ``e`` (corrected stamps). The set of ``e``
+   is emitted once every awake, live camera has a frame after ``e`` or once the
+   newest stamp seen is ``max_wait`` past ``e``; cameras that are asleep
+   (``set_awake``) or silent for ``max_wait`` are not waited for.
+3. **Common epoch.** Each camera's blobs are brought to ``e`` by linear
+   interpolation of each blob's pixel track between the camera's consecutive
+   frames around ``e`` (blobs associated by nearest neighbour), so that the
+   skew between cameras does not become a position error.
+
+Units: seconds (host clock, float) and pixels. Blob arrays are (K, 3) float64
+rows ``(u px, v px, size)`` of the interpolated 1024 x 768 Wiimote image.
+
+Conventions
+-----------
+* A camera's constant latency between capture and its stamp is not observable
+  from the stamps alone; the driver's stamp is taken to be unbiased.
+* Bad frames (unknown camera, more than ``max_blobs`` blobs, non-monotonic,
+  future or far-past stamps) are dropped whole; NaN or out-of-range blobs are
+  dropped singly. Each drop is counted in ``FrameSynchroniser.counters``.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+from dataclasses import dataclass, field
+import math
+from typing import Iterable
+
+import numpy as np
+
+NOMINAL_PERIOD_S = 0.01
+EMPTY_BLOBS = np.zeros((0, 3))
+EMPTY_BLOBS.setflags(write=False)
+
+
+@dataclass(frozen=True)
+class CameraObservation:
+    """One camera's blobs at a set's epoch.
+
+    Attributes
+    ----------
+    camera_id : int
+    blobs : (K, 3) float64, rows (u px, v px, size), brought to the set epoch
+    raw_stamp : float, s, host stamp of the camera's frame nearest to the epoch
+    corrected_stamp : float, s, clock-model capture time of that frame
+    interpolated : bool, True when the blobs were interpolated to the epoch
+    timing_sigma : float, s, standard error of the corrected stamp (clock model)
+    sigma_scale : (K,) float64, pixel noise of each blob relative to one raw frame's:
+        interpolating between frames a and b with weight alpha averages their
+        noise, sqrt((1 - alpha)^2 + alpha^2); 1 for blobs taken as they are
+    """
+
+    camera_id: int
+    blobs: np.ndarray
+    raw_stamp: float
+    corrected_stamp: float
+    interpolated: bool
+    timing_sigma: float
+    sigma_scale: np.ndarray | None = None
+
+    def scales(self) -> np.ndarray:
+        """(K,) sigma_scale, ones when not given."""
+        if self.sigma_scale is None:
+            return np.ones(self.blobs.shape[0])
+        return self.sigma_scale
+
+
+@dataclass(frozen=True)
+class FrameSet:
+    """A synchronised frame set: the observations of all cameras at one epoch (s)."""
+
+    epoch: float
+    observations: tuple[CameraObservation, ...]
+
+    @property
+    def camera_ids(self) -> tuple[int, ...]:
+        """Ids of the cameras in the set."""
+        return tuple(o.camera_id for o in self.observations)
+
+    @property
+    def skew_before(self) -> np.ndarray:
+        """(C,) s: raw stamp of each camera's nearest frame minus the epoch."""
+        return np.array([o.raw_stamp - self.epoch for o in self.observations])
+
+    @property
+    def skew_after(self) -> np.ndarray:
+        """(C,) s: remaining timing error of each observation (estimated).
+
+        For an interpolated observation this is the clock model's standard error;
+        otherwise the corrected stamp of the frame used minus the epoch.
+        """
+        return np.array([o.timing_sigma if o.interpolated else o.corrected_stamp - self.epoch
+                         for o in self.observations])
+
+
+@dataclass
+class _Frame:
+    index: int
+    raw: float
+    stamp: float
+    blobs: np.ndarray
+
+
+class CameraClock:
+    """Online clock model ``t(n) = a + b n`` of one free-running camera.
+
+    Exponentially forgotten least squares (factor ``forgetting`` per frame
+    index) of host stamps over frame index, with a prior ``b ~ period`` of
+    weight ``prior_weight`` (frames^2). Sums are kept relative to the newest
+    frame so that long runs stay well conditioned.
+    """
+
+    def __init__(self, period: float = NOMINAL_PERIOD_S, *, forgetting: float = 0.995,
+                 prior_weight: float = 2.5e5, jitter_guess: float = 1e-3,
+                 outlier_sigma: float = 4.0, min_outlier_gate: float = 1.5e-3) -> None:
+        self.period = period
+        self.forgetting = forgetting
+        self.prior_weight = prior_weight
+        self.outlier_sigma = outlier_sigma
+        self.min_outlier_gate = min_outlier_gate
+        self.jitter_guess = jitter_guess
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (new segment: the camera restarted or was silent)."""
+        self.count = 0
+        self.index = -1
+        self.t_ref = 0.0
+        self._w = self._sn = self._st = self._snn = self._snt = 0.0
+        self._a = 0.0
+        self._b = self.period
+        self.jitter_var = self.jitter_guess ** 2
+        self.last_residual = 0.0
+
+    @property
+    def slope(self) -> float:
+        """Estimated frame period in host seconds."""
+        return self._b
+
+    @property
+    def drift_ppm(self) -> float:
+        """Estimated drift of the camera clock against the nominal period, ppm."""
+        return (self._b / self.period - 1.0) * 1e6
+
+    def predict(self, index: int) -> float:
+        """Corrected capture time (s) of frame ``index``."""
+        return self.t_ref + self._a + self._b * (index - self.index)
+
+    def index_of(self, stamp: float) -> int:
+        """Frame index of a new stamp (rounded from the model)."""
+        if self.count == 0:
+            return 0
+        return self.index + int(round((stamp - self.predict(self.index)) / self._b))
+
+    def timing_sigma(self) -> float:
+        """Standard error (s) of the corrected stamp of the newest frame."""
+        if self.count == 0:
+            return math.sqrt(self.jitter_var)
+        det = self._w * (self._snn + self.prior_weight) - self._sn * self._sn
+        if det <= 0.0:
+            return math.sqrt(self.jitter_var)
+        return math.sqrt(self.jitter_var * (self._snn + self.prior_weight) / det)
+
+    def update(self, index: int, stamp: float) -> tuple[float, bool]:
+        """Add frame ``index`` stamped ``stamp``; returns (corrected stamp, was_outlier)."""
+        if self.count == 0:
+            self.index = index
+            self.t_ref = stamp
+            self._w, self._st = 1.0, 0.0
+            self._a, self._b = 0.0, self.period
+            self.count = 1
+            return stamp, False
+        d = index - self.index
+        e = stamp - self.t_ref
+        predicted = self._a + self._b * d
+        residual = e - predicted
+        # move the reference to (index, stamp): exact algebra on the sums
+        decay = self.forgetting ** d
+        sn_old = self._sn
+        self._snn = (self._snn - 2.0 * d * sn_old + d * d * self._w) * decay
+        self._snt = (self._snt - d * self._st - e * (sn_old - d * self._w)) * decay
+        self._sn = (sn_old - d * self._w) * decay
+        self._st = (self._st - e * self._w) * decay
+        self._w *= decay
+        self.index, self.t_ref = index, stamp
+        gate = max(self.outlier_sigma * math.sqrt(self.jitter_var), self.min_outlier_gate)
+        outlier = abs(residual) > gate and self.count >= 3
+        if not outlier:
+            # the new point sits at (n_rel, t_rel) = (0, 0): only the weight grows
+            self._w += 1.0
+            self.count += 1
+            if self.count > 3:
+                self.jitter_var += (residual * residual - self.jitter_var) * 0.02
+        rho = self.prior_weight
+        m00, m01, m11 = self._w, self._sn, self._snn + rho
+        det = m00 * m11 - m01 * m01
+        r0, r1 = self._st, self._snt + rho * self._b
+        if det > 0.0:
+            self._a = (m11 * r0 - m01 * r1) / det
+            self._b = (m00 * r1 - m01 * r0) / det
+        else:  # pragma: no cover - the prior keeps det > 0
+            self._a = r0 / max(m00, 1e-12)
+        self.last_residual = residual
+        return self.t_ref + self._a, outlier
+
+
+def associate_blobs(a: np.ndarray, b: np.ndarray, gate_px: float) -> list[tuple[int, int]]:
+    """Greedy nearest-neighbour pairs (i, j) between (Ka, >=2) and (Kb, >=2) blob arrays.
+
+    Pairs further apart than ``gate_px`` pixels are not made; each blob is used once.
+    """
+    if a.shape[0] == 0 or b.shape[0] == 0:
+        return []
+    dist = np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
+    pairs: list[tuple[int, int]] = []
+    flat = np.argsort(dist, axis=None)
+    used_a: set[int] = set()
+    used_b: set[int] = set()
+    nb = b.shape[0]
+    for k in flat:
+        i, j = divmod(int(k), nb)
+        if dist[i, j] > gate_px:
+            break
+        if i in used_a or j in used_b:
+            continue
+        pairs.append((i, j))
+        used_a.add(i)
+        used_b.add(j)
+        if len(used_a) == a.shape[0] or len(used_b) == nb:
+            break
+    return pairs
+
+
+def interpolate_blobs(frame_a: np.ndarray, t_a: float, frame_b: np.ndarray, t_b: float,
+                      epoch: float, gate_px: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Blobs of the frame nearer to ``epoch`` moved along their tracks to ``epoch``.
+
+    ``frame_a`` (t_a <= epoch) and ``frame_b`` (t_b >= epoch) are (K, 3) arrays of
+    the same camera. Returns ((K, 3) blobs, (K,) noise scale of each blob (see
+    ``CameraObservation.sigma_scale``), number of blobs left unmoved because they
+    had no partner within ``gate_px``).
+    """
+    alpha = (epoch - t_a) / (t_b - t_a) if t_b > t_a else 0.0
+    near_a = alpha <= 0.5
+    base, other = (frame_a, frame_b) if near_a else (frame_b, frame_a)
+    beta = alpha if near_a else 1.0 - alpha
+    out = base.copy()
+    scale = np.ones(base.shape[0])
+    pairs = associate_blobs(base, other, gate_px)
+    s = math.sqrt((1.0 - beta) ** 2 + beta ** 2)
+    for i, j in pairs:
+        out[i, :2] = base[i, :2] + beta * (other[j, :2] - base[i, :2])
+        scale[i] = s
+    return out, scale, base.shape[0] - len(pairs)
+
+
+@dataclass
+class _CameraState:
+    clock: CameraClock
+    frames: deque = field(default_factory=lambda: deque(maxlen=16))
+    last_raw: float = -math.inf
+    newest: float = -math.inf
+
+
+class FrameSynchroniser:
+    """Groups per-camera frames into synchronised ``FrameSet`` s (see module doc).
+
+    Parameters
+    ----------
+    camera_ids : the ids of the rig's cameras; frames from others are dropped
+    period : nominal frame period, s (Wiimote: 0.01)
+    slop : a camera joins a set when it has a frame within ``slop`` s of the epoch
+    max_wait : longest time (s, stream time) a set waits for a late camera
+    max_interp_gap : longest gap (s) between two frames that are interpolated
+    compensate : False = nearest frame, raw stamps (the baseline without skew
+        compensation)
+    min_cameras : sets with fewer cameras that have blobs are not emitted
+    width, height : image size in pixels, blobs outside [0, width] x [0, height]
+        are dropped
+    max_blobs : frames with more blobs are dropped (Wiimote: 4)
+    max_size : largest valid blob size
+    track_gate_px : largest pixel motion of a blob between consecutive frames
+    reset_gap : a camera silent this long (s) restarts its clock model
+    max_future, max_age : with ``receive_time``, frames stamped more than
+        ``max_future`` s after it or more than ``max_age`` s before it are dropped
+    clock_window : effective number of frames in the clock fit
+    jitter_guess : initial stamp jitter (s), sets the outlier gate until learnt
+    drift_prior_ppm : one-sigma prior on the clock drift, ppm
+    """
+
+    def __init__(self, camera_ids: Iterable[int], *, period: float = NOMINAL_PERIOD_S,
+                 slop: float = 0.0075, max_wait: float = 0.05, max_interp_gap: float = 0.035,
+                 compensate: bool = True, min_cameras: int = 2, width: float = 1024.0,
+                 height: float = 768.0, max_blobs: int = 4, max_size: float = 15.0,
+                 track_gate_px: float = 25.0, reset_gap: float = 0.5, max_future: float = 0.5,
+                 max_age: float = 2.0, clock_window: float = 200.0,
+                 jitter_guess: float = 1e-3, drift_prior_ppm: float = 200.0,
+                 outlier_sigma: float = 4.0) -> None:
+        if not period > 0 or not slop > 0 or not max_wait >= 0:
+            raise ValueError('period and slop must be positive, max_wait >= 0')
+        self.period = period
+        self.slop = slop
+        self.max_wait = max_wait
+        self.max_interp_gap = max_interp_gap
+        self.compensate = compensate
+        self.min_cameras = min_cameras
+        self.width, self.height = width, height
+        self.max_blobs = max_blobs
+        self.max_size = max_size
+        self.track_gate_px = track_gate_px
+        self.reset_gap = reset_gap
+        self.max_future = max_future
+        self.max_age = max_age
+        forgetting = 1.0 - 1.0 / max(clock_window, 2.0)
+        sigma_b = period * drift_prior_ppm * 1e-6
+        prior_weight = (jitter_guess / sigma_b) ** 2 if sigma_b > 0 else 1e12
+        self._cams: dict[int, _CameraState] = {
+            int(c): _CameraState(CameraClock(period, forgetting=forgetting,
+                                             prior_weight=prior_weight,
+                                             jitter_guess=jitter_guess,
+                                             outlier_sigma=outlier_sigma))
+            for c in camera_ids}
+        self._awake: set[int] = set(self._cams)
+        self._next_epoch: float | None = None
+        self._newest = -math.inf
+        self.counters: Counter[str] = Counter()
+        # running skew statistics (sums of squares over observations of emitted sets)
+        self._skew_n = 0
+        self._skew_before_ss = 0.0
+        self._skew_after_ss = 0.0
+        self._skew_before_max = 0.0
+
+    # ------------------------------------------------------------------ state
+    @property
+    def camera_ids(self) -> tuple[int, ...]:
+        """The rig's camera ids."""
+        return tuple(self._cams)
+
+    def set_awake(self, camera_ids: Iterable[int]) -> None:
+        """Declare which cameras are awake (streaming); the others are not waited for."""
+        self._awake = {int(c) for c in camera_ids if int(c) in self._cams}
+
+    def set_camera_awake(self, camera_id: int, awake: bool) -> None:
+        """Mark one camera awake or asleep."""
+        if camera_id in self._cams:
+            (self._awake.add if awake else self._awake.discard)(camera_id)
+
+    @property
+    def awake(self) -> frozenset[int]:
+        """Ids of the cameras currently declared awake."""
+        return frozenset(self._awake)
+
+    def clock(self, camera_id: int) -> CameraClock:
+        """The clock model of one camera."""
+        return self._cams[camera_id].clock
+
+    def skew_stats(self) -> dict[str, float]:
+        """Inter-camera skew of the emitted sets, s: RMS before/after correction, max before.
+
+        ``before`` is the raw stamp of each camera's nearest frame minus the set
+        epoch (what nearest-frame pairing leaves); ``after`` the remaining timing
+        error estimated by the clock model (interpolated observations) or the
+        corrected stamp minus the epoch (observations that could not be
+        interpolated).
+        """
+        n = max(self._skew_n, 1)
+        return {'skew_before_rms': math.sqrt(self._skew_before_ss / n),
+                'skew_after_rms': math.sqrt(self._skew_after_ss / n),
+                'skew_before_max': self._skew_before_max,
+                'observations': float(self._skew_n)}
+
+    # ------------------------------------------------------------------ input
+    def _clean_blobs(self, blobs: np.ndarray) -> np.ndarray | None:
+        arr = np.asarray(blobs, dtype=float)
+        if arr.size == 0:
+            return EMPTY_BLOBS
+        if arr.ndim != 2 or arr.shape[1] != 3:
+            self.counters['malformed_frame'] += 1
+            return None
+        if arr.shape[0] > self.max_blobs:
+            self.counters['too_many_blobs'] += 1
+            return None
+        ok = (np.isfinite(arr).all(axis=1) & (arr[:, 0] >= 0.0) & (arr[:, 0] <= self.width)
+              & (arr[:, 1] >= 0.0) & (arr[:, 1] <= self.height) & (arr[:, 2] >= 0.0)
+              & (arr[:, 2] <= self.max_size))
+        bad = int(arr.shape[0] - np.count_nonzero(ok))
+        if bad:
+            self.counters['invalid_blobs'] += bad
+            arr = arr[ok]
+        return arr
+
+    def push(self, camera_id: int, stamp: float, blobs: np.ndarray,
+             receive_time: float | None = None) -> list[FrameSet]:
+        """Add one camera frame; returns the frame sets that became complete (maybe none).
+
+        ``stamp`` is the host capture stamp (s); ``blobs`` (K, 3) rows (u, v, size);
+        ``receive_time`` (s, same clock) enables the future/far-past checks.
+        """
+        state = self._cams.get(camera_id) if isinstance(camera_id, (int, np.integer)) else None
+        if state is None:
+            self.counters['unknown_camera'] += 1
+            return []
+        if not isinstance(stamp, (int, float)) or not math.isfinite(stamp):
+            self.counters['bad_stamp'] += 1
+            return []
+        if receive_time is not None:
+            if stamp > receive_time + self.max_future:
+                self.counters['future_stamp'] += 1
+                return []
+            if stamp < receive_time - self.max_age:
+                self.counters['stale_stamp'] += 1
+                return []
+        elif self._newest > -math.inf and stamp > self._newest + self.max_future:
+            self.counters['future_stamp'] += 1
+            return []
+        if stamp <= state.last_raw:
+            self.counters['non_monotonic_stamp'] += 1
+            return []
+        clean = self._clean_blobs(blobs)
+        if clean is None:
+            return []
+        clock = state.clock
+        if stamp - state.last_raw > self.reset_gap:
+            if clock.count:
+                self.counters['clock_resets'] += 1
+            clock.reset()
+            state.frames.clear()
+        index = clock.index_of(stamp)
+        if clock.count and index <= clock.index:
+            self.counters['index_collision'] += 1
+            return []
+        if clock.count:
+            lost = index - clock.index - 1
+            if lost > 0:
+                self.counters['lost_frames'] += lost
+        corrected, outlier = clock.update(index, stamp)
+        if outlier:
+            self.counters['stamp_outliers'] += 1
+        t = corrected if self.compensate else stamp
+        state.last_raw = stamp
+        state.newest = t
+        state.frames.append(_Frame(index, stamp, t, clean))
+        self.counters['frames'] += 1
+        if self._next_epoch is None:
+            self._next_epoch = math.ceil(t / self.period) * self.period
+        elif self._next_epoch is not None and t + self.max_interp_gap < self._next_epoch:
+            self.counters['late_frames'] += 1
+        self._newest = max(self._newest, t)
+        return self._emit()
+
+    # ------------------------------------------------------------------ output
+    def _ready(self, epoch: float) -> bool:
+        if self._newest >= epoch + self.max_wait:
+            return True
+        if self._newest < epoch:
+            return False
+        for cid in self._awake:
+            st = self._cams[cid]
+            if st.newest < epoch and st.newest > self._newest - self.max_wait:
+                return False  # awake, live, and its frame after the epoch is still due
+        return True
+
+    def flush(self) -> list[FrameSet]:
+        """Emit every set that can still be made from buffered frames (end of stream)."""
+        self._newest += self.max_wait + self.period
+        return self._emit()
+
+    def _emit(self) -> list[FrameSet]:
+        out: list[FrameSet] = []
+        if self._next_epoch is None:
+            return out
+        # after a silence of every camera, jump the grid forward
+        horizon = self._newest - self.max_wait - self.max_interp_gap - self.period
+        if self._next_epoch < horizon:
+            self._next_epoch = math.floor(horizon / self.period) * self.period
+        while self._ready(self._next_epoch):
+            epoch = self._next_epoch
+            self._next_epoch = round((epoch + self.period) / self.period) * self.period
+            fs = self._make_set(epoch)
+            if fs is not None:
+                out.append(fs)
+        return out
+
+    def _observe(self, cid: int, st: _CameraState, epoch: float) -> CameraObservation | None:
+        frames = st.frames
+        while len(frames) > 2 and frames[1].stamp <= epoch - self.max_interp_gap:
+            frames.popleft()
+        before = after = None
+        for fr in frames:
+            if fr.stamp <= epoch:
+                before = fr
+            else:
+                after = fr
+                break
+        cands = [f for f in (before, after) if f is not None and abs(f.stamp - epoch)
+                 <= self.slop]
+        if not cands:
+            return None
+        nearest = min(cands, key=lambda f: abs(f.stamp - epoch))
+        sigma = st.clock.timing_sigma()
+        if (self.compensate and before is not None and after is not None
+                and after.stamp - before.stamp <= self.max_interp_gap):
+            blobs, scale, unmatched = interpolate_blobs(before.blobs, before.stamp,
+                                                        after.blobs, after.stamp, epoch,
+                                                        self.track_gate_px)
+            if unmatched:
+                self.counters['blobs_not_interpolated'] += unmatched
+            return CameraObservation(cid, blobs, nearest.raw, nearest.stamp, True, sigma,
+                                     scale)
+        if self.compensate:
+            self.counters['observations_not_interpolated'] += 1
+        return CameraObservation(cid, nearest.blobs, nearest.raw, nearest.stamp, False, sigma)
+
+    def _make_set(self, epoch: float) -> FrameSet | None:
+        observations = []
+        stale = epoch - self.max_interp_gap - self.slop
+        for cid, st in self._cams.items():
+            if not st.frames or st.newest < stale:
+                continue
+            obs = self._observe(cid, st, epoch)
+            if obs is not None:
+                observations.append(obs)
+        with_blobs = sum(1 for o in observations if o.blobs.shape[0])
+        if with_blobs < self.min_cameras:
+            if observations:
+                self.counters['sets_too_few_cameras'] += 1
+            return None
+        fs = FrameSet(epoch, tuple(observations))
+        for o in observations:
+            before = o.raw_stamp - epoch
+            after = o.timing_sigma if o.interpolated else o.corrected_stamp - epoch
+            self._skew_before_ss += before * before
+            self._skew_after_ss += after * after
+            self._skew_before_max = max(self._skew_before_max, abs(before))
+            self._skew_n += 1
+        self.counters['sets'] += 1
+        return fs

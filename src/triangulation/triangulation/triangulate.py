@@ -1,0 +1,243 @@
+"""Triangulating the three winder markers of a frame set into the pose (ROS-free).
+
+``Triangulator(site, pixel_sigma).solve(frame_set)`` runs correspondence,
+labelling (``triangulation.correspondence``), N-view refinement with a
+reprojection gate, the marker covariances (J^T Sigma_px^-1 J)^-1 and the pose
+(x, y, z, theta) of paper eqs. 4-5 with its covariance through
+``lsvls_core.markers.pose_jacobian``.
+
+Conventions
+-----------
+* World frame ``map``, metres, radians; pixels of the 1024 x 768 Wiimote image.
+* A marker must be seen by at least two cameras. When fewer than three markers
+  can be triangulated, or the markers do not match the layout, ``solve``
+  returns None, ``last_reason`` says why and ``counters`` counts it: nothing is
+  published for that set (the EKF predicts through it).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+import math
+from typing import Iterable
+
+import numpy as np
+
+from lsvls_core.markers import pose_from_markers, pose_jacobian
+from lsvls_core.rig import Site
+from triangulation.correspondence import find_clusters, label_markers
+from triangulation.geometry import fundamental_matrix, refine_points
+from triangulation.sync import FrameSet
+
+#: Default pixel noise, px: 0.5 px Gaussian plus integer rounding (1/12 px^2).
+DEFAULT_PIXEL_SIGMA = math.sqrt(0.5 ** 2 + 1.0 / 12.0)
+
+
+@dataclass(frozen=True)
+class TriangulationResult:
+    """Markers and pose of one frame set.
+
+    Attributes
+    ----------
+    stamp : float, s, the set epoch
+    markers : (3, 3) float64, rows p1, p2, p3, world metres
+    marker_covariances : (3, 3, 3) float64, m^2, one 3x3 per marker
+    pose : (4,) float64, (x, y, z) of P in metres and yaw theta in rad, (-pi, pi]
+    pose_covariance : (4, 4) float64 over (x, y, z, theta)
+    camera_counts : (3,) int, cameras used per marker
+    residuals : dict camera_id -> RMS reprojection error (px) over its markers
+    rejected_views : int, views removed by the reprojection gate
+    geometry_error : float, m, largest mismatch of a marker distance to the layout
+    views : tuple of 3 dicts camera_id -> blob index in that camera's observation
+    """
+
+    stamp: float
+    markers: np.ndarray
+    marker_covariances: np.ndarray
+    pose: np.ndarray
+    pose_covariance: np.ndarray
+    camera_counts: np.ndarray
+    residuals: dict[int, float]
+    rejected_views: int
+    geometry_error: float
+    views: tuple[dict[int, int], ...] = field(default=())
+
+
+class Triangulator:
+    """Markers and pose from frame sets of any number of cameras of ``site``.
+
+    Parameters
+    ----------
+    site : the rig (cameras' P) and the marker layout
+    pixel_sigma : one-sigma pixel noise (px) of a blob centre, isotropic
+    epipolar_gate_px : largest symmetric epipolar distance of a candidate pair
+    reprojection_gate_px : largest reprojection error of a view in a marker
+    geometry_tolerance_m : largest mismatch of a marker distance to the layout
+    z_range : (min, max) world z (m) where markers can be
+    max_blobs : blobs per camera beyond this make the camera's observation invalid
+    refine_iterations : Gauss-Newton iterations
+    """
+
+    def __init__(self, site: Site, pixel_sigma: float = DEFAULT_PIXEL_SIGMA, *,
+                 epipolar_gate_px: float = 4.0, reprojection_gate_px: float = 4.0,
+                 geometry_tolerance_m: float = 0.03, z_range: tuple[float, float] = (-1.0, 3.0),
+                 max_blobs: int = 4, refine_iterations: int = 1) -> None:
+        if not pixel_sigma > 0:
+            raise ValueError('pixel_sigma must be positive')
+        self.site = site
+        self.pixel_sigma = float(pixel_sigma)
+        self.epipolar_gate_px = epipolar_gate_px
+        self.reprojection_gate_px = reprojection_gate_px
+        self.geometry_tolerance_m = geometry_tolerance_m
+        self.z_range = (float(z_range[0]), float(z_range[1]))
+        self.max_blobs = max_blobs
+        self.refine_iterations = refine_iterations
+        self._index = {cid: k for k, cid in enumerate(site.camera_ids)}
+        self._P = np.array([c.projection_matrix for c in site.cameras])
+        self._size = np.array([[c.width, c.height] for c in site.cameras], dtype=float)
+        n = len(site.cameras)
+        F = np.zeros((n, n, 3, 3))
+        for a in range(n):
+            for b in range(n):
+                if a != b:
+                    F[a, b] = fundamental_matrix(self._P[a], self._P[b])
+        self._F = F
+        d = site.markers.pairwise_distances
+        self.expected = (d[(0, 1)], d[(0, 2)], d[(1, 2)])
+        self.counters: Counter[str] = Counter()
+        self.last_reason = ''
+
+    def _reject(self, reason: str) -> None:
+        self.last_reason = reason
+        self.counters[f'rejected_{reason}'] += 1
+        return None
+
+    def solve(self, frame_set: FrameSet) -> TriangulationResult | None:
+        """Triangulate one set; None (and ``last_reason``) when it cannot give a pose."""
+        return self.solve_observations(
+            frame_set.epoch,
+            [(o.camera_id, o.blobs, o.sigma_scale) for o in frame_set.observations])
+
+    def solve_observations(self, stamp: float,
+                           observations: Iterable[tuple[int, np.ndarray, np.ndarray | None]]
+                           ) -> TriangulationResult | None:
+        """Like ``solve``, from (camera_id, (K, >=2) blobs u, v[, size], (K,) sigma_scale
+        or None) triples; ``sigma_scale`` multiplies ``pixel_sigma`` per blob.
+        """
+        counters = self.counters
+        counters['sets'] += 1
+        ks: list[int] = []
+        ids: list[int] = []
+        arrs: list[np.ndarray] = []
+        scales: list[np.ndarray] = []
+        for cid, blobs, scale in observations:
+            k = self._index.get(cid)
+            if k is None:
+                counters['unknown_camera'] += 1
+                continue
+            if k in ks:
+                counters['duplicate_camera'] += 1
+                continue
+            arr = np.asarray(blobs, dtype=float)
+            if arr.size == 0:
+                continue
+            if arr.ndim != 2 or arr.shape[1] < 2:
+                counters['malformed_observations'] += 1
+                continue
+            if arr.shape[0] > self.max_blobs:
+                counters['too_many_blobs'] += 1
+                continue
+            if scale is None:
+                sc = np.ones(arr.shape[0])
+            else:
+                sc = np.asarray(scale, dtype=float).reshape(-1)
+                if sc.shape[0] != arr.shape[0]:
+                    counters['malformed_observations'] += 1
+                    continue
+            ks.append(k)
+            ids.append(cid)
+            arrs.append(arr[:, :2])
+            scales.append(sc)
+        if len(ks) < 2:
+            return self._reject('fewer_than_2_cameras')
+        uv = np.concatenate(arrs)
+        sc = np.concatenate(scales)
+        counts = [a.shape[0] for a in arrs]
+        cam = np.repeat(np.arange(len(ks)), counts)
+        sel = np.array(ks)
+        size = self._size[sel][cam]
+        with np.errstate(invalid='ignore'):
+            ok = ((uv >= 0.0) & (uv <= size)).all(axis=1) & (sc > 0.0) & (sc < 1e3)
+        if not ok.all():
+            counters['invalid_blobs'] += int(ok.size - np.count_nonzero(ok))
+            uv, sc, cam = uv[ok], sc[ok], cam[ok]
+            counts = np.bincount(cam, minlength=len(ks)).tolist()
+            keep = [c for c in range(len(ks)) if counts[c]]
+            if len(keep) < 2:
+                return self._reject('fewer_than_2_cameras')
+            if len(keep) < len(ks):
+                sel = sel[keep]
+                ids = [ids[c] for c in keep]
+                counts = [counts[c] for c in keep]
+        P = self._P[sel]
+        clusters = find_clusters(P, self._F[sel][:, sel], uv, tuple(counts),
+                                 epipolar_gate_px=self.epipolar_gate_px,
+                                 reprojection_gate_px=self.reprojection_gate_px,
+                                 z_range=self.z_range, weights=1.0 / (sc * sc))
+        if clusters.points.shape[0] < 3:
+            return self._reject('fewer_than_3_markers')
+        labelling = label_markers(clusters, self.expected, self.geometry_tolerance_m)
+        if labelling is None:
+            return self._reject('geometry_mismatch')
+        order = labelling.clusters
+        sig = clusters.signature[order]  # (3, N)
+        uv_c = clusters.uv[order]
+        wts = clusters.weights[order]
+        mask = sig >= 0
+        X, jtj, res = refine_points(P, uv_c, mask, clusters.points[order],
+                                    iterations=self.refine_iterations, weights=wts)
+        rejected = 0
+        # reprojection gate: drop the worst view while it is out of the gate
+        for _ in range(len(sel)):
+            err = np.where(mask, np.hypot(res[..., 0], res[..., 1]), 0.0)  # (3, N)
+            worst = err.argmax(axis=1)
+            bad = err[np.arange(3), worst] > self.reprojection_gate_px
+            if not bad.any():
+                break
+            if (mask.sum(axis=1)[bad] <= 2).any():
+                counters['views_rejected'] += rejected
+                return self._reject('reprojection_gate')
+            mask = mask.copy()
+            wts = wts.copy()
+            for m in np.nonzero(bad)[0]:
+                mask[m, worst[m]] = False
+                wts[m, worst[m]] = 0.0
+                rejected += 1
+            sig = np.where(mask, sig, -1)
+            X, jtj, res = refine_points(P, uv_c, mask, X, iterations=self.refine_iterations,
+                                        weights=wts)
+        counters['views_rejected'] += rejected
+        try:
+            cov = np.linalg.inv(jtj) * (self.pixel_sigma * self.pixel_sigma)
+        except np.linalg.LinAlgError:
+            return self._reject('degenerate_geometry')
+        if not (np.isfinite(X).all() and np.isfinite(cov).all()):
+            return self._reject('degenerate_geometry')
+        pose = pose_from_markers(X)
+        J = pose_jacobian(X)
+        pose_cov = (J[:, 0:3] @ cov[0] @ J[:, 0:3].T + J[:, 3:6] @ cov[1] @ J[:, 3:6].T
+                    + J[:, 6:9] @ cov[2] @ J[:, 6:9].T)
+        sq = (res * res).sum(axis=2)  # (3, N)
+        used = mask.sum(axis=0)
+        rms = np.sqrt(sq.sum(axis=0) / np.maximum(used, 1))
+        residuals = {ids[c]: float(rms[c]) for c in range(len(ids)) if used[c]}
+        views = tuple({ids[c]: int(sig[m, c]) for c in range(len(ids)) if mask[m, c]}
+                      for m in range(3))
+        counters['solved'] += 1
+        self.last_reason = ''
+        return TriangulationResult(stamp=float(stamp), markers=X, marker_covariances=cov,
+                                   pose=pose, pose_covariance=pose_cov,
+                                   camera_counts=mask.sum(axis=1), residuals=residuals,
+                                   rejected_views=rejected,
+                                   geometry_error=labelling.geometry_error, views=views)
