@@ -97,3 +97,50 @@ def lap_times(route: CircularRoute, t: np.ndarray, x: np.ndarray, y: np.ndarray,
         out.append(t[i] + frac * (t[i + 1] - t[i]))
         k += 1
     return np.array(out)
+
+
+def _report(name: str, route: CircularRoute, log: ClosedLoopLog, settle: float) -> str:
+    after = log.t > log.t[0] + settle
+    e = cross_track(route, log.x[after], log.y[after])
+    laps = np.diff(lap_times(route, log.t[after], log.x[after], log.y[after],
+                             math.atan2(log.y[after][0], log.x[after][0]) + 0.05))
+    big = np.nonzero(np.abs(cross_track(route, log.x, log.y)) > 5e-3)[0]
+    conv = log.t[big[-1]] - log.t[0] if len(big) else 0.0
+    return (f'{name:44s} converged (|e| < 5 mm) after {conv:6.2f} s; after {settle:.0f} s: '
+            f'cross-track RMS {np.sqrt(np.mean(e ** 2)) * 1e3:.3g} mm, max '
+            f'{np.abs(e).max() * 1e3:.3g} mm; laps {", ".join(f"{v:.4f}" for v in laps)} s')
+
+
+def main() -> int:
+    """Print the offline closed-loop numbers quoted in docs/winder_controller.md."""
+    route = CircularRoute()
+    cases = [('on route, at rest', WinderState(0.0, 2.0, 0.0, 0.3, 0.5 * math.pi, 0.0, 0.0)),
+             ('0.5 m outside, heading tangent', WinderState(0.0, 2.5, 0.0, 0.3, 0.5 * math.pi,
+                                                            0.0, 0.0)),
+             ('at the centre, heading +x', WinderState(0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0)),
+             ('(-6, 4) m, heading 1 rad', WinderState(0.0, -6.0, 4.0, 0.3, 1.0, 0.0, 0.0)),
+             ('on route, heading backwards', WinderState(0.0, 2.0, 0.0, 0.3, -0.5 * math.pi,
+                                                         0.0, 0.0))]
+    for name, init in cases:
+        plant = WinderPlant(initial=init)
+        log = run_closed_loop(plant, WinderControllerCore(route), 30.0 + 2.2 * route.lap_period)
+        print(_report(name, route, log, 30.0))
+    rng = np.random.default_rng(3)
+    history: list[WinderState] = []
+
+    def noisy(s: WinderState) -> tuple[float, float, float, float, float, float, float]:
+        history.append(s)
+        past = history[max(0, len(history) - 7)]
+        n = rng.normal(size=3)
+        return (past.t, past.x + 0.005 * n[0], past.y + 0.005 * n[1], past.yaw + 0.005 * n[2],
+                past.v, past.w, 0.005 ** 2)
+
+    plant = WinderPlant.on_route(route)
+    log = run_closed_loop(plant, WinderControllerCore(route), 5.0 + 2.2 * route.lap_period,
+                          control_period=0.01, measure=noisy)
+    print(_report('on route, odometry 5 mm noise, 30 ms late', route, log, 5.0))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
