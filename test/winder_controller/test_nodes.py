@@ -175,3 +175,37 @@ def test_bad_rig_route_is_refused(tmp_path):
     code, output = run_expecting_failure(CTL, {'rig_file': str(rig)})
     assert code == 2, output
     assert 'radius' in output and str(rig) in output
+
+
+def test_simulator_survives_bad_commands_and_times_out_to_zero():
+    from geometry_msgs.msg import Twist
+    with node_process(SIM, params={'cmd_timeout': 0.3}) as sim, \
+            private_node('sim_probe') as (node, ex):
+        pub = node.create_publisher(Twist, '/winder/cmd_vel', RELIABLE_QOS)
+        truth, applied = [], []
+        node.create_subscription(Odometry, '/winder/ground_truth',
+                                 lambda m: truth.append(state_from_odometry(m)), RELIABLE_QOS)
+        node.create_subscription(TwistStamped, '/winder_sim/applied_cmd',
+                                 lambda m: applied.append((m.twist.linear.x, m.twist.angular.z)),
+                                 RELIABLE_QOS)
+        assert spin_until(ex, lambda: len(truth) > 0 and pub.get_subscription_count() > 0,
+                          60.0), sim.poll()
+        good = Twist()
+        good.linear.x, good.angular.z = 5.0, 0.2        # above max_speed: saturated to 1.5
+        bad = Twist()
+        bad.linear.x = math.nan
+
+        def send_for(msg, n):
+            for _ in range(n):
+                pub.publish(msg)
+                ex.spin_once(timeout_sec=0.05)
+        send_for(good, 10)
+        assert spin_until(ex, lambda: (1.5, 0.2) in applied, 30.0), applied
+        send_for(bad, 5)
+        assert spin_until(ex, lambda: applied[-1] == (0.0, 0.0), 30.0)
+        send_for(good, 5)
+        assert spin_until(ex, lambda: applied[-1] == (1.5, 0.2), 30.0)
+        # no more commands: after cmd_timeout the simulator applies zero
+        assert spin_until(ex, lambda: applied[-1] == (0.0, 0.0), 30.0)
+        assert all(math.isfinite(s['x']) and math.isfinite(s['v_forward']) for s in truth)
+        assert sim.poll() is None
