@@ -50,6 +50,42 @@ PAPER_R_POSE = (0.005 ** 2, 0.005 ** 2, 0.005 ** 2, 0.0005 ** 2)
 PAPER_Q_STEP = (0.01, 0.01, 0.01, 0.001) * 4
 
 
+#: Assumptions behind the tuned preset (see ``tuned_snap_density``).
+TUNED_MARKER_SIGMA_M = 0.003
+TUNED_RATE_HZ = 100.0
+TUNED_SPEED_IRREGULARITY = 0.01
+TUNED_LIFT_SIGMA_MPS = 0.001
+
+
+def tuned_snap_density(route: CircularRoute | None = None) -> tuple[float, float, float, float]:
+    """Snap densities (x, y, z in m^2/s^7, theta in rad^2/s^7) of the tuned preset.
+
+    * x, y: the deterministic snap of the circle, amplitude S = r w^4
+      (0.0301 m/s^4 on the default route: r 2 m, lap 17.94 s, 0.70 m/s), as the
+      equivalent white density ``model.equivalent_snap_density`` for 3 mm marker
+      noise at 100 Hz, plus the wobble below.
+    * wobble: a speed irregularity of 1 % of the route speed per lap
+      (``model.wobble_snap_density``); it enters x, y and, divided by r^2, theta
+      (the yaw rate of a winder on the circle is v / r).
+    * z: the mandrel lift, a vertical speed sigma of 1 mm/s per lap.
+    """
+    route = route or CircularRoute()
+    circle = model.equivalent_snap_density(
+        model.route_snap_amplitude(route.radius, route.lap_period), TUNED_MARKER_SIGMA_M,
+        TUNED_RATE_HZ)
+    wobble = wobble_snap_densities(route)
+    return (circle + wobble[0], circle + wobble[1], wobble[2], wobble[3])
+
+
+def wobble_snap_densities(route: CircularRoute | None = None
+                          ) -> tuple[float, float, float, float]:
+    """The random part of the tuned densities: speed irregularity and lift (x, y, z, theta)."""
+    route = route or CircularRoute()
+    wobble = model.wobble_snap_density(TUNED_SPEED_IRREGULARITY * route.speed, route.lap_period)
+    lift = model.wobble_snap_density(TUNED_LIFT_SIGMA_MPS, route.lap_period)
+    return (wobble, wobble, lift, wobble / route.radius ** 2)
+
+
 @dataclass(frozen=True)
 class EkfConfig:
     """Filter settings. Units: m, rad, s; variances in squared units.
@@ -78,7 +114,7 @@ class EkfConfig:
 
     process_model: str = 'white_snap'
     q_per_step: tuple[float, ...] = PAPER_Q_STEP
-    snap_density: tuple[float, ...] = (2.6e-3, 2.6e-3, 2.6e-3, 6.5e-4)
+    snap_density: tuple[float, ...] = field(default_factory=lambda: tuned_snap_density())
     use_measurement_covariance: bool = True
     r_pose: tuple[float, ...] = PAPER_R_POSE
     r_marker: float = 0.005 ** 2
@@ -122,14 +158,11 @@ class EkfConfig:
 
     @classmethod
     def tuned(cls, route: CircularRoute | None = None, **overrides) -> EkfConfig:
-        """White-snap Q matched to the route (see ``model.route_snap_density``), R per measurement.
+        """White-snap Q from the route's dynamics, R = the covariance of each measurement.
 
-        x, y, z get q = r^2 w^7; theta gets q / r^2 (the angular snap of a lateral
-        snap at the route radius).
+        See ``tuned_snap_density``.
         """
-        route = route or CircularRoute()
-        q = model.route_snap_density(route.radius, route.lap_period)
-        base = dict(process_model='white_snap', snap_density=(q, q, q, q / route.radius ** 2),
+        base = dict(process_model='white_snap', snap_density=tuned_snap_density(route),
                     use_measurement_covariance=True)
         base.update(overrides)
         return cls(**base)
@@ -165,14 +198,23 @@ class WinderEkf:
     events), ``nis_sum`` / ``nis_count`` per measurement kind, ``last_nis``.
     """
 
-    def __init__(self, config: EkfConfig | None = None) -> None:
+    def __init__(self, config: EkfConfig | None = None, *, engine: str = 'numpy') -> None:
+        """``engine``: 'numpy' (hot path with precomputed blocks) or 'filterpy' (reference:
+        filterpy's ExtendedKalmanFilter.predict/update do the algebra).
+        """
+        if engine not in ('numpy', 'filterpy'):
+            raise ValueError(f'ekf: engine must be numpy or filterpy, got {engine!r}')
         self.config = config or EkfConfig.tuned()
+        self.engine = engine
         self._body = self.config.markers.body_points
-        self._kf = ExtendedKalmanFilter(dim_x=model.DIM_X, dim_z=4)
+        self._kf = ExtendedKalmanFilter(dim_x=model.DIM_X, dim_z=4) if engine == 'filterpy' \
+            else None
+        self._fast = model.FastModel(self.config.snap_density)
         self._h_pose = model.pose_jacobian_h()
         self._gates = {'pose': self._gate(4), 'markers': self._gate(9)}
         self._q_step = np.diag(np.asarray(self.config.q_per_step, dtype=float))
-        self._snap = np.asarray(self.config.snap_density, dtype=float)
+        self._zero_q = np.zeros((model.DIM_X, model.DIM_X))
+        self._eye = np.eye(model.DIM_X)
         self.counters: Counter[str] = Counter()
         self.nis_sum: Counter[str] = Counter()
         self.nis_count: Counter[str] = Counter()
@@ -193,12 +235,12 @@ class WinderEkf:
     @property
     def state(self) -> np.ndarray:
         """(16,) copy of the current state (derivative-block order)."""
-        return np.array(self._kf.x, dtype=float).reshape(-1)
+        return self._x.copy()
 
     @property
     def covariance(self) -> np.ndarray:
         """(16, 16) copy of the current covariance."""
-        return np.array(self._kf.P, dtype=float)
+        return self._p.copy()
 
     @property
     def last_accept_time(self) -> float:
@@ -221,8 +263,8 @@ class WinderEkf:
     def process_noise(self, dt: float) -> np.ndarray:
         """(16, 16) Q of a prediction over ``dt`` s (per-step Q if dt != 0 in that model)."""
         if self.config.process_model == 'per_step':
-            return self._q_step if dt != 0.0 else np.zeros((model.DIM_X, model.DIM_X))
-        return model.white_snap_q(dt, self._snap)
+            return self._q_step if dt != 0.0 else self._zero_q
+        return self._fast.white_snap_q(dt)
 
     def predict_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """State (16,) and covariance (16, 16) predicted to ``t`` s; the filter is not changed.
@@ -234,10 +276,9 @@ class WinderEkf:
         if not self._initialised:
             raise RuntimeError('ekf: not initialised')
         dt = float(t) - self._t
-        f = model.transition_matrix(dt)
-        x = f @ self._kf.x
-        p = f @ self._kf.P @ f.T + self.process_noise(dt)
-        return x, 0.5 * (p + p.T)
+        f = self._fast.transition(dt)
+        p = f @ self._p @ f.T + self.process_noise(dt)
+        return f @ self._x, 0.5 * (p + p.T)
 
     # ------------------------------------------------------------ updates
     def update_pose(self, t: float, pose: np.ndarray, cov: np.ndarray | None = None) -> Outcome:
@@ -277,20 +318,36 @@ class WinderEkf:
         self._last_gated: _Measurement | None = None
         self._last_gated_before: _Measurement | None = None
         self._history: deque[tuple[_Measurement, _Snapshot]] = deque()
-        self._kf.x = np.zeros(model.DIM_X)
-        self._kf.P = np.eye(model.DIM_X)
+        self._x = np.zeros(model.DIM_X)
+        self._p = np.eye(model.DIM_X)
 
     def _count(self, outcome: str) -> str:
         self.counters[outcome] += 1
         return outcome
 
-    def _check_cov(self, cov: np.ndarray | None, size: int) -> np.ndarray | None:
+    @staticmethod
+    def _check_cov3(cov: np.ndarray) -> bool:
+        """True if the (3, 3) ``cov`` is finite, symmetric and positive definite."""
+        (a, b, c), (d, e, f), (g, h, i) = cov.tolist()
+        scale = abs(a) + abs(e) + abs(i)
+        tol = 1e-9 * scale
+        if not (abs(b - d) <= tol and abs(c - g) <= tol and abs(f - h) <= tol):
+            return False  # also False for nan
+        if not (a > 0.0 and a * e - b * b > 0.0):
+            return False
+        det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+        return det > 0.0 and math.isfinite(det)
+
+    @staticmethod
+    def _check_cov(cov: np.ndarray | None, size: int) -> np.ndarray | None:
+        """The symmetrised ``cov`` if it is finite, symmetric and positive definite, else None."""
         if cov is None:
             return None
         cov = np.asarray(cov, dtype=float)
-        if cov.shape != (size, size) or not np.all(np.isfinite(cov)):
+        if cov.shape != (size, size) or not np.isfinite(cov).all():
             return None
-        if not np.allclose(cov, cov.T, rtol=1e-6, atol=1e-12):
+        tol = 1e-9 * float(np.abs(np.diag(cov)).sum())
+        if float(np.abs(cov - cov.T).max()) > tol:
             return None
         cov = 0.5 * (cov + cov.T)
         try:
@@ -301,7 +358,7 @@ class WinderEkf:
 
     def _make_pose(self, t: float, pose, cov) -> _Measurement | None:
         pose = np.asarray(pose, dtype=float).reshape(-1)
-        if pose.shape != (4,) or not np.all(np.isfinite(pose)) or not math.isfinite(t):
+        if pose.shape != (4,) or not np.isfinite(pose).all() or not math.isfinite(t):
             return None
         checked = self._check_cov(cov, 4)
         if cov is not None and checked is None:
@@ -316,7 +373,7 @@ class WinderEkf:
 
     def _make_markers(self, t: float, markers, covs) -> _Measurement | None:
         markers = np.asarray(markers, dtype=float)
-        if markers.shape != (3, 3) or not np.all(np.isfinite(markers)) or not math.isfinite(t):
+        if markers.shape != (3, 3) or not np.isfinite(markers).all() or not math.isfinite(t):
             return None
         r = np.zeros((9, 9))
         if covs is not None:
@@ -324,10 +381,10 @@ class WinderEkf:
             if covs.shape != (3, 3, 3):
                 return None
             for i in range(3):
-                block = self._check_cov(covs[i], 3)
-                if block is None:
+                if not self._check_cov3(covs[i]):
                     return None
-                r[3 * i:3 * i + 3, 3 * i:3 * i + 3] = block
+                r[3 * i:3 * i + 3, 3 * i:3 * i + 3] = covs[i]
+            r = 0.5 * (r + r.T)
         if self.config.use_measurement_covariance:
             if covs is None:
                 return None
@@ -343,13 +400,13 @@ class WinderEkf:
         return _Measurement(float(t), 'markers', markers.reshape(-1), r, pose, jac @ r @ jac.T)
 
     def _snapshot(self) -> _Snapshot:
-        return _Snapshot(self._t, self._kf.x.copy(), self._kf.P.copy(), self._last_accept_t,
+        return _Snapshot(self._t, self._x.copy(), self._p.copy(), self._last_accept_t,
                          self._consecutive_gated)
 
     def _restore(self, snap: _Snapshot) -> None:
         self._t = snap.t
-        self._kf.x = snap.x.copy()
-        self._kf.P = snap.p.copy()
+        self._x = snap.x.copy()
+        self._p = snap.p.copy()
         self._last_accept_t = snap.last_accept_t
         self._consecutive_gated = snap.consecutive_gated
 
@@ -402,8 +459,8 @@ class WinderEkf:
         p[model.VEL, model.VEL] = (c1 + c2) / dt ** 2 + np.diag(acc_var * dt * dt / 4.0)
         p[model.ACC, model.ACC] = np.diag(acc_var)
         p[model.JERK, model.JERK] = np.diag(np.asarray(cfg.init_sigma_jerk) ** 2)
-        self._kf.x = x
-        self._kf.P = p
+        self._x = x
+        self._p = p
         self._t = meas.t
         self._last_accept_t = meas.t
         self._consecutive_gated = 0
@@ -415,30 +472,38 @@ class WinderEkf:
     def _predict(self, t: float) -> None:
         dt = t - self._t
         if dt != 0.0:
-            kf = self._kf
-            kf.F = model.transition_matrix(dt)
-            kf.Q = self.process_noise(dt)
-            kf.predict()
+            f = self._fast.transition(dt)
+            q = self.process_noise(dt)
+            if self._kf is not None:
+                kf = self._kf
+                kf.x, kf.P, kf.F, kf.Q = self._x, self._p, f, q
+                kf.predict()
+                self._x, self._p = kf.x, kf.P
+            else:
+                self._x = f @ self._x
+                self._p = f @ self._p @ f.T + q
         self._t = t
 
     def _step(self, meas: _Measurement, *, record: bool, count_stats: bool = True) -> str:
         """Predict to the measurement stamp, gate and update. Returns applied / gated."""
-        before = self._snapshot()
+        before = self._snapshot() if record else None
         self._predict(meas.t)
-        kf = self._kf
+        x, p = self._x, self._p
         if meas.kind == 'pose':
             h = self._h_pose
-            hx = model.h_pose(kf.x)
-            y = model.pose_residual(meas.z, hx)
+            y = model.pose_residual(meas.z, x[:4])
         else:
-            h = model.markers_jacobian_h(kf.x, self._body)
-            hx = model.h_markers(kf.x, self._body)
-            y = meas.z - hx
-        s = h @ kf.P @ h.T + meas.r
+            h = model.markers_jacobian_h(x, self._body)
+            y = meas.z - model.h_markers(x, self._body)
+        # H has non-zero columns 0..3 only: P H^T = P[:, :4] H4^T
+        h4 = h[:, :4]
+        pht = p[:, :4] @ h4.T
+        s = h4 @ pht[:4] + meas.r
         try:
-            nis = float(y @ np.linalg.solve(s, y))
+            sol = np.linalg.solve(s, np.column_stack([y, pht.T]))
         except np.linalg.LinAlgError:
-            nis = math.inf
+            sol = None
+        nis = float(y @ sol[:, 0]) if sol is not None else math.inf
         if record:
             self._history.append((meas, before))
             self._trim_history(meas.t)
@@ -446,11 +511,23 @@ class WinderEkf:
             self._consecutive_gated += 1
             self._last_gated_before, self._last_gated = self._last_gated, meas
             return 'gated'
-        if meas.kind == 'pose':
-            kf.update(meas.z, lambda _x: h, model.h_pose, R=meas.r, residual=model.pose_residual)
+        if self._kf is not None:
+            kf = self._kf
+            kf.x, kf.P = x, p
+            if meas.kind == 'pose':
+                kf.update(meas.z, lambda _x: h, model.h_pose, R=meas.r,
+                          residual=model.pose_residual)
+            else:
+                kf.update(meas.z, lambda _x: h, lambda v: model.h_markers(v, self._body),
+                          R=meas.r)
+            self._x, new_p = kf.x, kf.P
         else:
-            kf.update(meas.z, lambda _x: h, lambda x: model.h_markers(x, self._body), R=meas.r)
-        kf.P = 0.5 * (kf.P + kf.P.T)
+            k = sol[:, 1:].T
+            self._x = x + k @ y
+            i_kh = self._eye.copy()
+            i_kh[:, :4] -= k @ h4
+            new_p = i_kh @ p @ i_kh.T + k @ meas.r @ k.T
+        self._p = 0.5 * (new_p + new_p.T)
         self._consecutive_gated = 0
         self._last_gated = None
         self._last_accept_t = meas.t

@@ -90,18 +90,67 @@ def white_snap_q(dt: float, density: np.ndarray) -> np.ndarray:
     return np.kron(axis_white_snap_q(dt), np.diag(np.asarray(density, dtype=float)))
 
 
-def route_snap_density(radius: float, lap_period: float) -> float:
-    """White-snap spectral density (m^2/s^7) matched to a circle driven at constant speed.
-
-    On a circle of radius r at rate w = 2 pi / lap, each Cartesian coordinate is a
-    sinusoid whose snap has amplitude s = r w^4. The constant-jerk model treats the
-    snap as white noise; we ask that the jerk random walk it drives, sqrt(q tau),
-    equals the jerk change that the true snap produces over the correlation time
-    tau = 1 / w (the time over which the snap direction turns one radian),
-    s * tau. Hence q = s^2 tau = r^2 w^7.
-    """
+def route_snap_amplitude(radius: float, lap_period: float) -> float:
+    """Snap amplitude r w^4 (m/s^4) of x and y on a circle driven at w = 2 pi / lap."""
     w = 2.0 * math.pi / lap_period
-    return radius * radius * w ** 7
+    return radius * w ** 4
+
+
+def equivalent_snap_density(snap_amplitude: float, sigma_m: float, rate_hz: float) -> float:
+    """White-snap density (m^2/s^7) that stands for a deterministic snap of the given amplitude.
+
+    A constant-jerk filter with snap density q and measurements of variance
+    sigma^2 at ``rate_hz`` has the steady-state bandwidth B = (q / r')^(1/8),
+    r' = sigma^2 / rate (the noise density). A true snap of amplitude S leaves a
+    position lag ~ S / B^4, whose square we ask to equal the process-noise share
+    of the position variance ~ q / B^7. Hence q = S^2 / B, and with B from q:
+    q = S^(16/9) r'^(1/9). The result depends only weakly (1/9 power) on sigma.
+    """
+    noise_density = sigma_m * sigma_m / rate_hz
+    return snap_amplitude ** (16.0 / 9.0) * noise_density ** (1.0 / 9.0)
+
+
+def wobble_snap_density(speed_sigma: float, horizon_s: float) -> float:
+    """Snap density (m^2/s^7) of a white-snap process whose velocity sigma after ``horizon_s``
+    is ``speed_sigma`` (m/s): var(v)(t) = q t^5 / 20.
+    """
+    return 20.0 * speed_sigma ** 2 / horizon_s ** 5
+
+
+class FastModel:
+    """Precomputed index/coefficient tables: F(dt) and white-snap Q(dt) in ~3 us.
+
+    Same results as ``transition_matrix`` and ``white_snap_q`` (tested), built as
+    ``coef * dt**power`` with the powers looked up from a table.
+    """
+
+    def __init__(self, density: np.ndarray | None = None) -> None:
+        f_pow = np.zeros((DIM_X, DIM_X), dtype=int)
+        f_coef = np.zeros((DIM_X, DIM_X))
+        q_pow = np.zeros((DIM_X, DIM_X), dtype=int)
+        q_coef = np.zeros((DIM_X, DIM_X))
+        dens = np.zeros(N_AXES) if density is None else np.asarray(density, dtype=float)
+        for i in range(4):
+            for j in range(4):
+                a, b = 3 - i, 3 - j
+                for k in range(N_AXES):
+                    r, c = 4 * i + k, 4 * j + k
+                    if j >= i:
+                        f_pow[r, c] = j - i
+                        f_coef[r, c] = 1.0 / math.factorial(j - i)
+                    q_pow[r, c] = a + b + 1
+                    q_coef[r, c] = dens[k] / (math.factorial(a) * math.factorial(b) * (a + b + 1))
+        self._f_pow, self._f_coef = f_pow, f_coef
+        self._q_pow, self._q_coef = q_pow, q_coef
+        self._powers = np.arange(8, dtype=float)
+
+    def transition(self, dt: float) -> np.ndarray:
+        """(16, 16) F(dt)."""
+        return self._f_coef * (dt ** self._powers)[self._f_pow]
+
+    def white_snap_q(self, dt: float) -> np.ndarray:
+        """(16, 16) Q(dt) for the density given at construction (|dt| used)."""
+        return self._q_coef * (abs(dt) ** self._powers)[self._q_pow]
 
 
 # ---------------------------------------------------------------- measurement models

@@ -1,6 +1,10 @@
 """Synthetic triangulator output and accuracy/consistency metrics for the EKF (ROS-free).
 
-Truth: ``CircularRoute`` (all 16 states, ``model.circle_state``). Measurements:
+Truth: ``CircularRoute`` (all 16 states, ``model.circle_state``) plus a small
+"wobble": a white-snap random process (density ``wobble_density`` per axis,
+sampled exactly at the stamps) standing for the real winder's speed
+irregularity and mandrel lift; ``wobble_density=(0, 0, 0, 0)`` gives the pure
+circle. Measurements:
 ``MarkerLayout.world_points`` of the true pose plus Gaussian noise drawn with
 exactly the covariance that is sent with them, at ``rate_hz`` with stamp jitter,
 random drops and drop-out bursts (a camera hand-over that goes wrong).
@@ -15,7 +19,7 @@ from typing import Iterator
 import numpy as np
 
 from ekf_tracker import model
-from ekf_tracker.filter import WinderEkf
+from ekf_tracker.filter import WinderEkf, wobble_snap_densities
 from lsvls_core.markers import MarkerLayout, pose_from_markers, pose_jacobian, rotation_z
 from lsvls_core.route import CircularRoute
 
@@ -29,6 +33,9 @@ class SyntheticConfig:
         route azimuth and its size varies by ``sigma_scale_range`` per frame.
     sigma_z : vertical marker sigma (depth of the pair), m.
     drop_probability : independent loss of one measurement.
+    wobble_density : (4,) snap densities of the truth's random part (m^2/s^7,
+        rad^2/s^7); None = the assumptions of the tuned preset
+        (``filter.wobble_snap_densities``).
     burst_rate_hz / burst_length_s : Poisson drop-out bursts and their length range.
     """
 
@@ -43,6 +50,7 @@ class SyntheticConfig:
     sigma_z: float = 0.006
     sigma_scale_range: tuple[float, float] = (0.8, 1.5)
     start_time_s: float = 0.0
+    wobble_density: tuple[float, float, float, float] | None = None
     seed: int = 0
     route: CircularRoute = field(default_factory=CircularRoute)
     layout: MarkerLayout = field(default_factory=MarkerLayout)
@@ -75,17 +83,42 @@ def stream(cfg: SyntheticConfig) -> Iterator[Sample]:
         if t >= end:
             break
         bursts.append((t, t + rng.uniform(*cfg.burst_length_s)))
-    for k in range(n):
-        t = cfg.start_time_s + k * period + rng.normal(0.0, cfg.stamp_jitter_s)
+    stamps = np.sort(cfg.start_time_s + np.arange(n) * period
+                     + rng.normal(0.0, cfg.stamp_jitter_s, n))
+    density = (wobble_snap_densities(cfg.route) if cfg.wobble_density is None
+               else cfg.wobble_density)
+    wobble = np.zeros(model.DIM_X)
+    previous = cfg.start_time_s
+    for t in stamps:
+        dt = t - previous
+        previous = t
+        if dt > 0:
+            wobble = model.transition_matrix(dt) @ wobble + _white_snap_noise(dt, density, rng)
         lost = rng.random() < cfg.drop_probability
         if lost or any(a <= t < b for a, b in bursts):
             continue
-        yield make_sample(cfg, t, rng)
+        yield make_sample(cfg, float(t), rng, wobble)
 
 
-def make_sample(cfg: SyntheticConfig, t: float, rng: np.random.Generator) -> Sample:
-    """One noisy measurement of the truth at stamp ``t`` s."""
+_UNIT_Q_CHOL = np.linalg.cholesky(model.axis_white_snap_q(1.0))
+
+
+def _white_snap_noise(dt: float, density, rng: np.random.Generator) -> np.ndarray:
+    """(16,) draw of the white-snap process noise over ``dt`` s (exact, well conditioned).
+
+    Q_axis(dt) = D Q_axis(1) D with D = diag(dt^3.5, dt^2.5, dt^1.5, dt^0.5).
+    """
+    scale = dt ** np.array([3.5, 2.5, 1.5, 0.5])
+    draws = (scale[:, None] * (_UNIT_Q_CHOL @ rng.standard_normal((4, 4))))
+    return (draws * np.sqrt(np.asarray(density, dtype=float))[None, :]).reshape(-1)
+
+
+def make_sample(cfg: SyntheticConfig, t: float, rng: np.random.Generator,
+                wobble: np.ndarray | None = None) -> Sample:
+    """One noisy measurement at stamp ``t`` s of the truth (circle + ``wobble`` (16,))."""
     truth = model.circle_state(cfg.route, t)
+    if wobble is not None:
+        truth = truth + wobble
     true_markers = cfg.layout.world_points(*truth[:4])
     azimuth = cfg.route.azimuth_of(truth[0], truth[1])
     rot = rotation_z(azimuth)

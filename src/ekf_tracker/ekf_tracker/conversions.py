@@ -1,0 +1,163 @@
+"""Messages <-> numpy for the EKF node (no rclpy node code; message types only).
+
+* ``/winder/markers`` (sensor_msgs/PointCloud2, docs/topics.md): exactly 3 points
+  p1, p2, p3, FLOAT64 fields x y z cov_xx cov_xy cov_xz cov_yy cov_yz cov_zz
+  camera_count, world frame ``map``.
+* ``/winder/pose_measured`` (geometry_msgs/PoseWithCovarianceStamped): x, y, z,
+  yaw; 6x6 covariance over (x, y, z, roll, pitch, yaw).
+* ``/winder/odom`` (nav_msgs/Odometry): built from the filter state (16,) and
+  covariance (16, 16); twist and its covariance in the child frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from sensor_msgs.msg import PointCloud2, PointField
+
+from lsvls_ros.conversions import (
+    odometry_from_state,
+    quaternion_to_yaw,
+    seconds_to_stamp,
+    stamp_to_seconds,
+    yaw_to_quaternion,
+)
+
+MARKER_FIELDS = ('x', 'y', 'z', 'cov_xx', 'cov_xy', 'cov_xz', 'cov_yy', 'cov_yz', 'cov_zz',
+                 'camera_count')
+#: Indices (x, y, z, yaw) in the 6x6 ROS pose covariance.
+POSE_INDEX = (0, 1, 2, 5)
+
+
+class MessageError(ValueError):
+    """A message does not follow the topic contract."""
+
+
+def markers_from_cloud(msg: PointCloud2) -> tuple[float, np.ndarray, np.ndarray]:
+    """PointCloud2 -> (stamp s, markers (3, 3) m, covs (3, 3, 3) m^2). Raises MessageError."""
+    if msg.width * msg.height != 3:
+        raise MessageError(f'expected 3 marker points, got {msg.width * msg.height}')
+    offsets = {}
+    for f in msg.fields:
+        if f.name in MARKER_FIELDS:
+            if f.datatype != PointField.FLOAT64 or f.count != 1:
+                raise MessageError(f'field {f.name!r} must be one FLOAT64')
+            offsets[f.name] = f.offset
+    missing = [n for n in MARKER_FIELDS[:9] if n not in offsets]
+    if missing:
+        raise MessageError(f'missing fields: {", ".join(missing)}')
+    if msg.is_bigendian:
+        raise MessageError('big-endian clouds are not supported')
+    step = msg.point_step
+    if step < 8 or len(msg.data) < 3 * step or any(o + 8 > step for o in offsets.values()):
+        raise MessageError('point_step / data size inconsistent with the fields')
+    raw = np.frombuffer(bytes(msg.data[:3 * step]), dtype=np.uint8).reshape(3, step)
+    vals = {n: raw[:, o:o + 8].copy().view('<f8').reshape(3) for n, o in offsets.items()}
+    markers = np.column_stack([vals['x'], vals['y'], vals['z']])
+    covs = np.empty((3, 3, 3))
+    covs[:, 0, 0] = vals['cov_xx']
+    covs[:, 0, 1] = covs[:, 1, 0] = vals['cov_xy']
+    covs[:, 0, 2] = covs[:, 2, 0] = vals['cov_xz']
+    covs[:, 1, 1] = vals['cov_yy']
+    covs[:, 1, 2] = covs[:, 2, 1] = vals['cov_yz']
+    covs[:, 2, 2] = vals['cov_zz']
+    return stamp_to_seconds(msg.header.stamp), markers, covs
+
+
+def cloud_from_markers(stamp_s: float, markers: np.ndarray, covs: np.ndarray,
+                       camera_count: int = 2, frame_id: str = 'map') -> PointCloud2:
+    """(3, 3) markers and (3, 3, 3) covariances -> the triangulator's PointCloud2 (for tests)."""
+    msg = PointCloud2()
+    msg.header.stamp = seconds_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = 1, 3
+    msg.fields = [PointField(name=n, offset=8 * i, datatype=PointField.FLOAT64, count=1)
+                  for i, n in enumerate(MARKER_FIELDS)]
+    msg.is_bigendian = False
+    msg.point_step = 8 * len(MARKER_FIELDS)
+    msg.row_step = 3 * msg.point_step
+    rows = np.empty((3, len(MARKER_FIELDS)))
+    rows[:, 0:3] = markers
+    c = np.asarray(covs, dtype=float)
+    rows[:, 3:9] = np.column_stack([c[:, 0, 0], c[:, 0, 1], c[:, 0, 2], c[:, 1, 1], c[:, 1, 2],
+                                    c[:, 2, 2]])
+    rows[:, 9] = camera_count
+    msg.data = rows.astype('<f8').tobytes()
+    msg.is_dense = True
+    return msg
+
+
+def pose_from_msg(msg: PoseWithCovarianceStamped) -> tuple[float, np.ndarray, np.ndarray]:
+    """PoseWithCovarianceStamped -> (stamp s, pose (4,) x y z yaw, cov (4, 4))."""
+    p = msg.pose.pose.position
+    yaw = quaternion_to_yaw(msg.pose.pose.orientation)
+    cov6 = np.array(msg.pose.covariance, dtype=float).reshape(6, 6)
+    idx = np.array(POSE_INDEX)
+    return (stamp_to_seconds(msg.header.stamp), np.array([p.x, p.y, p.z, yaw]),
+            cov6[np.ix_(idx, idx)])
+
+
+def pose_msg_from_state(stamp_s: float, frame_id: str, mean: np.ndarray, cov: np.ndarray,
+                        unobserved_variance: float) -> PoseWithCovarianceStamped:
+    """Pose part of a state (16,) / covariance (16, 16) -> PoseWithCovarianceStamped."""
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp = seconds_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.pose.pose.position.x = float(mean[0])
+    msg.pose.pose.position.y = float(mean[1])
+    msg.pose.pose.position.z = float(mean[2])
+    msg.pose.pose.orientation = yaw_to_quaternion(float(mean[3]))
+    msg.pose.covariance = [float(v) for v in pose_covariance(cov, unobserved_variance).ravel()]
+    return msg
+
+
+def pose_covariance(cov: np.ndarray, unobserved_variance: float) -> np.ndarray:
+    """(6, 6) ROS pose covariance (x y z roll pitch yaw) from the state covariance (16, 16).
+
+    Roll and pitch are not estimated (planar winder): variance ``unobserved_variance``.
+    """
+    out = np.zeros((6, 6))
+    idx = np.array(POSE_INDEX)
+    out[np.ix_(idx, idx)] = cov[:4, :4]
+    out[3, 3] = out[4, 4] = unobserved_variance
+    return out
+
+
+def twist_and_covariance(mean: np.ndarray, cov: np.ndarray, unobserved_variance: float
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Child-frame twist (6,) and its (6, 6) covariance from the state (16,) / cov (16, 16).
+
+    twist = (R(theta)^T (vx, vy), vz, 0, 0, omega); the covariance is J P J^T with J
+    the Jacobian of that map w.r.t. theta, vx, vy, vz and omega (the rotation
+    uncertainty enters through theta). wx, wy: ``unobserved_variance``.
+    """
+    th, vx, vy = float(mean[3]), float(mean[4]), float(mean[5])
+    c, s = math.cos(th), math.sin(th)
+    bx, by = c * vx + s * vy, -s * vx + c * vy
+    twist = np.array([bx, by, float(mean[6]), 0.0, 0.0, float(mean[7])])
+    jac = np.zeros((6, cov.shape[0]))
+    jac[0, 3], jac[0, 4], jac[0, 5] = by, c, s
+    jac[1, 3], jac[1, 4], jac[1, 5] = -bx, -s, c
+    jac[2, 6] = 1.0
+    jac[5, 7] = 1.0
+    tcov = jac @ cov @ jac.T
+    tcov[3, 3] = tcov[4, 4] = unobserved_variance
+    return twist, 0.5 * (tcov + tcov.T)
+
+
+def odometry_from_filter(stamp_s: float, frame_id: str, child_frame_id: str,
+                         mean: np.ndarray, cov: np.ndarray,
+                         unobserved_variance: float = 1e6) -> Odometry:
+    """nav_msgs/Odometry of the filter state (16,) / covariance (16, 16) at ``stamp_s``.
+
+    Pose in ``frame_id`` (yaw = theta, wrapped by the quaternion), twist in
+    ``child_frame_id``, both covariances filled.
+    """
+    _, tcov = twist_and_covariance(mean, cov, unobserved_variance)
+    return odometry_from_state(
+        stamp_s, frame_id, child_frame_id, x=mean[0], y=mean[1], z=mean[2], yaw=mean[3],
+        vx=mean[4], vy=mean[5], vz=mean[6], yaw_rate=mean[7],
+        pose_covariance=pose_covariance(cov, unobserved_variance), twist_covariance=tcov)

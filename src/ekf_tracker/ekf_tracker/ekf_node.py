@@ -1,0 +1,243 @@
+"""ekf_tracker node: fuses /winder/markers (or /winder/pose_measured), publishes /winder/odom.
+
+Thin wrapper of ``ekf_tracker.filter.WinderEkf``: declares parameters, converts
+messages, and on a timer (``publish_rate``, 100 Hz) publishes the state
+predicted to the current time as nav_msgs/Odometry (frame ``map``, child
+``winder_base``, twist in the child frame), and optionally the pose predicted
+``lookahead_s`` ahead on /winder/pose_predicted. See docs/ekf_tracker.md.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+
+from ekf_tracker.conversions import (
+    markers_from_cloud,
+    MessageError,
+    odometry_from_filter,
+    pose_from_msg,
+    pose_msg_from_state,
+)
+from ekf_tracker.filter import EkfConfig, PAPER_Q_STEP, PAPER_R_POSE, tuned_snap_density, WinderEkf
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
+from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.qos import RELIABLE_QOS
+from lsvls_ros.runner import run_node
+from lsvls_ros.site import load_rig_parameter
+
+NODE_NAME = 'ekf_tracker'
+_TUNED = EkfConfig.tuned()
+
+SPECS = (
+    ParamSpec('rig_file', '', 'site file giving the marker layout; empty = params/rig.yaml',
+              read_only=True),
+    ParamSpec('measurement_mode', 'markers', 'markers: fuse /winder/markers (9-vector, '
+              'nonlinear h); pose: fuse /winder/pose_measured (H = [I4 0])',
+              choices=('markers', 'pose'), read_only=True),
+    ParamSpec('publish_rate', 100.0, 'rate of /winder/odom', 'Hz', 1.0, 1000.0, read_only=True),
+    ParamSpec('frame_id', 'map', 'world frame of the pose', read_only=True),
+    ParamSpec('child_frame_id', 'winder_base', 'frame of the twist', read_only=True),
+    ParamSpec('lookahead_s', 0.5, 'look-ahead of /winder/pose_predicted; 0 = not published',
+              's', 0.0, 10.0, read_only=True),
+    ParamSpec('publish_timeout_s', 1.0, 'stop publishing this long after the last accepted '
+              'measurement (odometry would be pure extrapolation)', 's', 0.01, 60.0),
+    ParamSpec('unobserved_variance', 1e6, 'variance written for roll, pitch, wx, wy (not '
+              'estimated: planar winder)', 'rad^2, rad^2/s^2', 0.0, 1e12),
+    ParamSpec('process_model', 'white_snap', 'white_snap: Q from continuous white snap with '
+              'snap_density; per_step: Q = diag(q_per_step) once per prediction (paper)',
+              choices=('white_snap', 'per_step'), read_only=True),
+    ParamSpec('q_per_step', list(PAPER_Q_STEP), 'diagonal of the per-step Q, order '
+              '[x y z th | vx vy vz w | ax .. | jx ..]', 'squared state units', 0.0, 1e6,
+              read_only=True),
+    ParamSpec('snap_density', list(tuned_snap_density()), 'white-snap spectral densities of '
+              'x, y, z and theta', 'm^2/s^7, rad^2/s^7', 0.0, 1e6, read_only=True),
+    ParamSpec('use_measurement_covariance', True, 'R = covariance sent with each measurement '
+              '(else the fixed r_pose / r_marker)', read_only=True),
+    ParamSpec('r_pose', list(PAPER_R_POSE), 'fixed R diagonal of the pose mode (x y z theta)',
+              'm^2, rad^2', 0.0, 1.0, read_only=True),
+    ParamSpec('r_marker', 0.005 ** 2, 'fixed variance of each marker coordinate (markers '
+              'mode)', 'm^2', 1e-12, 1.0, read_only=True),
+    ParamSpec('gate_probability', _TUNED.gate_probability, 'chi-square gate probability; 1.0 '
+              '= no gating', '-', 0.5, 1.0, read_only=True),
+    ParamSpec('max_consecutive_gated', _TUNED.max_consecutive_gated, 'this many gated '
+              'measurements in a row re-initialise the filter (a jump)', '-', 1, 100000,
+              read_only=True),
+    ParamSpec('max_gap_s', _TUNED.max_gap_s, 'a longer gap since the last accepted '
+              'measurement re-initialises the filter', 's', 0.01, 3600.0, read_only=True),
+    ParamSpec('history_s', _TUNED.history_s, 'late measurements up to this age are applied '
+              'at their stamp (roll back and replay)', 's', 0.001, 10.0, read_only=True),
+    ParamSpec('backwards_reset_s', _TUNED.backwards_reset_s, 'a stamp this far before the '
+              'filter time restarts the filter (clock reset)', 's', 0.001, 3600.0,
+              read_only=True),
+    ParamSpec('init_max_interval_s', _TUNED.init_max_interval_s, 'the two initialising fixes '
+              'must be closer than this', 's', 0.001, 60.0, read_only=True),
+    ParamSpec('init_sigma_acc', list(_TUNED.init_sigma_acc), 'prior sigma of the '
+              'accelerations at initialisation (x y z theta)', 'm/s^2, rad/s^2', 0.0, 1e3,
+              read_only=True),
+    ParamSpec('init_sigma_jerk', list(_TUNED.init_sigma_jerk), 'prior sigma of the jerks at '
+              'initialisation (x y z theta)', 'm/s^3, rad/s^3', 0.0, 1e3, read_only=True),
+)
+
+_CONFIG_KEYS = ('process_model', 'use_measurement_covariance', 'r_marker', 'gate_probability',
+                'max_consecutive_gated', 'max_gap_s', 'history_s', 'backwards_reset_s',
+                'init_max_interval_s')
+_CONFIG_TUPLES = ('q_per_step', 'snap_density', 'r_pose', 'init_sigma_acc', 'init_sigma_jerk')
+_WARN_OUTCOMES = ('invalid', 'late', 'reset_gap', 'reset_jump', 'reset_time_backwards')
+
+
+def config_from_params(values: dict, markers) -> EkfConfig:
+    """EkfConfig from the node's parameter values (raises ValueError on a bad combination)."""
+    kwargs = {k: values[k] for k in _CONFIG_KEYS}
+    kwargs.update({k: tuple(float(v) for v in values[k]) for k in _CONFIG_TUPLES})
+    return EkfConfig(markers=markers, **kwargs)
+
+
+class EkfNode(Node):
+    """The ekf_tracker node (see module docstring)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        p = declare_parameters(self, SPECS)
+        self._p = p
+        site = load_rig_parameter(p['rig_file'])
+        try:
+            config = config_from_params(p, site.markers)
+        except ValueError as exc:
+            raise ParameterError(f'node {NODE_NAME!r}: {exc}') from exc
+        self.ekf = WinderEkf(config)
+        self._mode = p['measurement_mode']
+        self._frame = p['frame_id']
+        self._child = p['child_frame_id']
+        self._unobserved = p['unobserved_variance']
+        self._last_pub = -math.inf
+        self._accepted_in_period = 0
+        self._published_in_period = 0
+        self._nis_period = [0.0, 0]
+        self._diag_stamp = self.get_clock().now().nanoseconds * 1e-9
+        self.odom_pub = self.create_publisher(Odometry, '/winder/odom', RELIABLE_QOS)
+        self.pred_pub = (self.create_publisher(PoseWithCovarianceStamped, '/winder/pose_predicted',
+                                               RELIABLE_QOS) if p['lookahead_s'] > 0 else None)
+        if self._mode == 'markers':
+            self.create_subscription(PointCloud2, '/winder/markers', self._on_markers,
+                                     RELIABLE_QOS)
+        else:
+            self.create_subscription(PoseWithCovarianceStamped, '/winder/pose_measured',
+                                     self._on_pose, RELIABLE_QOS)
+        self.diag = DiagnosticsReporter(self, 'ekf', period_s=3600.0)
+        self.create_timer(1.0 / p['publish_rate'], self._on_timer)
+        self.create_timer(1.0, self._on_diagnostics)
+        self.get_logger().info(f'ekf_tracker: mode {self._mode}, {config.process_model} Q, '
+                               f'{"measured" if config.use_measurement_covariance else "fixed"} '
+                               f'R, odom at {p["publish_rate"]:.0f} Hz')
+
+    # ------------------------------------------------------------ input
+    def _on_markers(self, msg: PointCloud2) -> None:
+        if msg.header.frame_id != self._frame:
+            self._reject('wrong_frame', f'markers in frame {msg.header.frame_id!r}')
+            return
+        try:
+            t, markers, covs = markers_from_cloud(msg)
+        except MessageError as exc:
+            self._reject('malformed', f'markers: {exc}')
+            return
+        self._handle(self.ekf.update_markers(t, markers, covs), t)
+
+    def _on_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        if msg.header.frame_id != self._frame:
+            self._reject('wrong_frame', f'pose in frame {msg.header.frame_id!r}')
+            return
+        t, pose, cov = pose_from_msg(msg)
+        self._handle(self.ekf.update_pose(t, pose, cov), t)
+
+    def _reject(self, key: str, text: str) -> None:
+        self.diag.count(key)
+        self.get_logger().warning(f'rejected measurement: {text}', throttle_duration_sec=5.0)
+
+    def _handle(self, outcome: str, t: float) -> None:
+        if outcome in ('applied', 'replayed'):
+            self._accepted_in_period += 1
+            self._nis_period[0] += self.ekf.last_nis
+            self._nis_period[1] += 1
+        elif outcome.startswith('reset'):
+            self._last_pub = -math.inf if outcome == 'reset_time_backwards' else self._last_pub
+            self.get_logger().warning(f'ekf {outcome} at t = {t:.3f} s')
+        elif outcome in _WARN_OUTCOMES:
+            self.get_logger().warning(f'measurement {outcome} at t = {t:.3f} s',
+                                      throttle_duration_sec=5.0)
+
+    # ------------------------------------------------------------ output
+    def _on_timer(self) -> None:
+        ekf = self.ekf
+        if not ekf.initialised:
+            return
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if now - ekf.last_accept_time > self._p['publish_timeout_s']:
+            self.diag.count('odom_stale_ticks')
+            return
+        t_pub = max(now, ekf.time)
+        if t_pub <= self._last_pub:
+            self.diag.count('odom_skipped_clock')
+            return
+        mean, cov = ekf.predict_at(t_pub)
+        if not (np.isfinite(mean).all() and np.isfinite(cov).all()):
+            self.diag.count('nonfinite_resets')
+            self.get_logger().error('ekf state not finite: filter reset')
+            ekf.reset()
+            return
+        self.odom_pub.publish(odometry_from_filter(t_pub, self._frame, self._child, mean, cov,
+                                                   self._unobserved))
+        self._last_pub = t_pub
+        self._published_in_period += 1
+        if self.pred_pub is not None:
+            t_ahead = t_pub + self._p['lookahead_s']
+            m2, c2 = ekf.predict_at(t_ahead)
+            if np.isfinite(m2).all() and np.isfinite(c2).all():
+                self.pred_pub.publish(pose_msg_from_state(t_ahead, self._frame, m2, c2,
+                                                          self._unobserved))
+
+    def _on_diagnostics(self) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        period = max(now - self._diag_stamp, 1e-9)
+        self._diag_stamp = now
+        ekf = self.ekf
+        diag = self.diag
+        for key, value in ekf.counters.items():
+            diag.counters[key] = value
+        diag.set_value('update_rate_hz', self._accepted_in_period / period)
+        diag.set_value('odom_rate_hz', self._published_in_period / period)
+        nis_sum, nis_n = self._nis_period
+        diag.set_value('nis_mean_window', nis_sum / nis_n if nis_n else math.nan)
+        diag.set_value('nis_mean_total', ekf.nis_mean())
+        diag.set_value('nis_expected', 9.0 if self._mode == 'markers' else 4.0)
+        diag.set_value('gated_total', ekf.counters['gated'])
+        diag.set_value('resets_total', sum(v for k, v in ekf.counters.items()
+                                           if k.startswith('reset')))
+        self._accepted_in_period = self._published_in_period = 0
+        self._nis_period = [0.0, 0]
+        if not ekf.initialised:
+            diag.set_status(WARN, 'waiting for two fixes')
+        elif now - ekf.last_accept_time > self._p['publish_timeout_s']:
+            diag.set_status(WARN, f'no measurement for {now - ekf.last_accept_time:.1f} s')
+        else:
+            sig = math.sqrt(max(ekf.covariance[0, 0] + ekf.covariance[1, 1], 0.0))
+            diag.set_value('sigma_xy_m', sig)
+            diag.set_status(OK, 'tracking')
+        diag.publish()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m ekf_tracker.ekf_node --ros-args -p k:=v``."""
+    return run_node(EkfNode, executable='ekf_tracker', specs=SPECS, argv=argv,
+                    summary='16-state constant-jerk EKF of the winder: /winder/markers or '
+                            '/winder/pose_measured in, nav_msgs/Odometry on /winder/odom out.')
+
+
+if __name__ == '__main__':
+    sys.exit(main())
