@@ -1,6 +1,7 @@
 """Process-level tests: winder_sim and winder_controller over real (loopback) DDS."""
 
 import math
+import pathlib
 import subprocess
 import sys
 
@@ -145,8 +146,13 @@ def test_watchdog_stops_the_winder_on_the_simulators_clock():
         assert sim.poll() is None and ctl.poll() is None
 
 
+PARAMS_DIR = pathlib.Path(__file__).resolve().parents[2] / 'params'
+PARAMS = {SIM: str(PARAMS_DIR / 'winder_sim.yaml'),
+          CTL: str(PARAMS_DIR / 'winder_controller.yaml')}
+
+
 def run_expecting_failure(module, params, timeout=60.0):
-    cmd = [sys.executable, '-m', module, *ros_args(params)]
+    cmd = [sys.executable, '-m', module, *ros_args(params, params_file=PARAMS[module])]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     return done.returncode, done.stdout + done.stderr
 
@@ -209,3 +215,41 @@ def test_simulator_survives_bad_commands_and_times_out_to_zero():
         assert spin_until(ex, lambda: applied[-1] == (0.0, 0.0), 30.0)
         assert all(math.isfinite(s['x']) and math.isfinite(s['v_forward']) for s in truth)
         assert sim.poll() is None
+
+
+@pytest.mark.parametrize('module, banner', [(SIM, 'winder_sim: 200 Hz'),
+                                            (CTL, 'lap 17.940 s, speed 0.7005 m/s')])
+def test_nodes_start_with_their_params_file_and_stop_cleanly(module, banner):
+    import signal
+    import time
+    cmd = [sys.executable, '-m', module, *ros_args(params_file=PARAMS[module])]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    deadline = time.monotonic() + 60.0
+    try:
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if banner in line:
+                break
+        assert any(banner in line for line in lines), ''.join(lines)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30.0) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_params_files_match_the_declared_defaults():
+    import yaml
+
+    from winder_controller import controller_node, winder_sim_node
+    for module, name in ((winder_sim_node, 'winder_sim'), (controller_node, 'winder_controller')):
+        data = yaml.safe_load((PARAMS_DIR / f'{name}.yaml').read_text(encoding='utf-8'))
+        values = data[name]['ros__parameters']
+        specs = {spec.name: spec.default for spec in module.SPECS}
+        assert values == specs
+        assert all(type(values[k]) is type(specs[k]) for k in specs)
