@@ -102,3 +102,22 @@ def simulate(site: Site, start: float, stop: float, camera_ids, rng: np.random.G
             frames.append(Frame(cid, float(stamp), blobs, float(t)))
     frames.sort(key=lambda f: f.stamp)
     return frames
+
+
+def ring_site(count: int, target=(2.0, 0.0, 0.3), ring_radius: float = 1.2,
+              height: float = 3.5):
+    """A Site of ``count`` cameras on a ring above ``target``, all looking at it."""
+    from lsvls_core.camera import focal_lengths_from_fov, PinholeCamera, rotation_look_at
+    from lsvls_core.markers import MarkerLayout
+    from lsvls_core.route import CircularRoute
+
+    fx, fy = focal_lengths_from_fov(1024, 768, math.radians(45), math.radians(30))
+    target = np.asarray(target, dtype=float)
+    cams = []
+    for k in range(count):
+        a = 2 * math.pi * k / count
+        pos = target + [ring_radius * math.cos(a), ring_radius * math.sin(a), height - target[2]]
+        rot = rotation_look_at(pos, target, [-math.sin(a), math.cos(a), 0.0])
+        cams.append(PinholeCamera(k + 1, pos, rot, fx, fy))
+    return Site(cameras=tuple(cams), markers=MarkerLayout(), route=CircularRoute(),
+                source='<ring>')

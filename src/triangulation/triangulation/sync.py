@@ -15,7 +15,8 @@ pairing). ``FrameSynchroniser`` does three things per camera and per set:
    A silence longer than ``reset_gap`` (camera slept, woke) restarts the model.
 2. **Approximate-time grouping.** Sets are made on a regular epoch grid
    ``k * period`` of the host clock. A camera joins the set of epoch ``e`` when
-   it has a frame within ``slop`` of ``e`` (corrected stamps). The set of ``e``
+   it has a frame within ``slop`` of ``e`` (corrected stamps), or frames on
+   both sides of ``e`` at most ``max_interp_gap`` apart (across a lost frame). The set of ``e``
    is emitted once every awake, live camera has a frame after ``e`` or once the
    newest stamp seen is ``max_wait`` past ``e``; cameras that are asleep
    (``set_awake``) or silent for ``max_wait`` are not waited for.
@@ -277,6 +278,7 @@ class _CameraState:
     frames: deque = field(default_factory=lambda: deque(maxlen=16))
     last_raw: float = -math.inf
     newest: float = -math.inf
+    pending: tuple[float, np.ndarray] | None = None
 
 
 class FrameSynchroniser:
@@ -411,7 +413,10 @@ class FrameSynchroniser:
         """Add one camera frame; returns the frame sets that became complete (maybe none).
 
         ``stamp`` is the host capture stamp (s); ``blobs`` (K, 3) rows (u, v, size);
-        ``receive_time`` (s, same clock) enables the future/far-past checks.
+        ``receive_time`` (s, same clock) enables the future/far-past checks. Without
+        it (offline), a frame more than ``max_future`` s ahead of every other frame
+        is held until the camera's next frame confirms the jump (a stream resuming
+        after a silence) and is otherwise dropped as ``future_stamp``.
         """
         state = self._cams.get(camera_id) if isinstance(camera_id, (int, np.integer)) else None
         if state is None:
@@ -420,6 +425,7 @@ class FrameSynchroniser:
         if not isinstance(stamp, (int, float)) or not math.isfinite(stamp):
             self.counters['bad_stamp'] += 1
             return []
+        out: list[FrameSet] = []
         if receive_time is not None:
             if stamp > receive_time + self.max_future:
                 self.counters['future_stamp'] += 1
@@ -427,9 +433,21 @@ class FrameSynchroniser:
             if stamp < receive_time - self.max_age:
                 self.counters['stale_stamp'] += 1
                 return []
-        elif self._newest > -math.inf and stamp > self._newest + self.max_future:
-            self.counters['future_stamp'] += 1
-            return []
+        else:
+            pending = state.pending
+            if pending is not None:
+                state.pending = None
+                if 0.0 < stamp - pending[0] <= 3.0 * self.period:
+                    out += self._accept(state, camera_id, *pending)
+                else:
+                    self.counters['future_stamp'] += 1
+            if self._newest > -math.inf and stamp > self._newest + self.max_future:
+                state.pending = (stamp, blobs)
+                return out
+        return out + self._accept(state, camera_id, stamp, blobs)
+
+    def _accept(self, state: _CameraState, camera_id: int, stamp: float,
+                blobs: np.ndarray) -> list[FrameSet]:
         if stamp <= state.last_raw:
             self.counters['non_monotonic_stamp'] += 1
             return []
@@ -460,7 +478,7 @@ class FrameSynchroniser:
         self.counters['frames'] += 1
         if self._next_epoch is None:
             self._next_epoch = math.ceil(t / self.period) * self.period
-        elif self._next_epoch is not None and t + self.max_interp_gap < self._next_epoch:
+        elif t + self.max_interp_gap < self._next_epoch:
             self.counters['late_frames'] += 1
         self._newest = max(self._newest, t)
         return self._emit()
@@ -509,14 +527,11 @@ class FrameSynchroniser:
             else:
                 after = fr
                 break
-        cands = [f for f in (before, after) if f is not None and abs(f.stamp - epoch)
-                 <= self.slop]
-        if not cands:
-            return None
-        nearest = min(cands, key=lambda f: abs(f.stamp - epoch))
         sigma = st.clock.timing_sigma()
         if (self.compensate and before is not None and after is not None
                 and after.stamp - before.stamp <= self.max_interp_gap):
+            # bracketing frames (also across a lost frame): interpolate to the epoch
+            nearest = before if epoch - before.stamp <= after.stamp - epoch else after
             blobs, scale, unmatched = interpolate_blobs(before.blobs, before.stamp,
                                                         after.blobs, after.stamp, epoch,
                                                         self.track_gate_px)
@@ -524,6 +539,11 @@ class FrameSynchroniser:
                 self.counters['blobs_not_interpolated'] += unmatched
             return CameraObservation(cid, blobs, nearest.raw, nearest.stamp, True, sigma,
                                      scale)
+        cands = [f for f in (before, after) if f is not None and abs(f.stamp - epoch)
+                 <= self.slop]
+        if not cands:
+            return None
+        nearest = min(cands, key=lambda f: abs(f.stamp - epoch))
         if self.compensate:
             self.counters['observations_not_interpolated'] += 1
         return CameraObservation(cid, nearest.blobs, nearest.raw, nearest.stamp, False, sigma)

@@ -1,0 +1,159 @@
+"""frame_sync: groups the blobs of all rig cameras into synchronised frame sets.
+
+Subscribes ``/camera_NN/blobs`` (SENSOR) and ``/camera_NN/enable`` (LATCHED)
+for every camera of the rig, publishes one ``/ir_frames`` PointCloud2 per set
+(RELIABLE) and its counters and skew on ``/diagnostics``. The work is done by
+``triangulation.sync.FrameSynchroniser``; this module only converts messages.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import PolygonStamped
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Bool
+
+from lsvls_ros.conversions import camera_id_from_frame, polygon_to_blobs
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
+from lsvls_ros.params import declare_parameters, ParamSpec
+from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from lsvls_ros.runner import run_node
+from lsvls_ros.site import load_rig_parameter
+from triangulation.conversions import frame_set_to_cloud
+from triangulation.sync import FrameSynchroniser
+
+NODE_NAME = 'frame_sync'
+
+SPECS = (
+    ParamSpec('rig_file', '', "site file (params/rig.yaml format); '' = the default rig",
+              read_only=True),
+    ParamSpec('period', 0.01, 'nominal camera frame period', 's', 1e-4, 1.0, read_only=True),
+    ParamSpec('slop', 0.0075, 'a camera joins a set when it has a frame this close to the '
+              'epoch', 's', 1e-4, 0.1),
+    ParamSpec('max_wait', 0.05, 'longest stream time a set waits for a late awake camera', 's',
+              0.0, 1.0),
+    ParamSpec('max_interp_gap', 0.035, 'longest gap between two frames that are interpolated',
+              's', 0.0, 1.0),
+    ParamSpec('compensate', True, 'correct stamps with the clock model and interpolate each '
+              'camera to the set epoch (false = nearest frame, raw stamps)'),
+    ParamSpec('min_cameras', 2, 'sets with fewer cameras that have blobs are not published',
+              '-', 1, 64),
+    ParamSpec('track_gate_px', 25.0, 'largest blob motion between consecutive frames', 'px',
+              0.0, 1000.0),
+    ParamSpec('reset_gap', 0.5, 'a camera silent this long restarts its clock model', 's',
+              0.01, 100.0),
+    ParamSpec('max_future', 0.5, 'frames stamped further ahead of the node clock are dropped',
+              's', 0.0, 100.0),
+    ParamSpec('max_age', 2.0, 'frames stamped longer ago than this are dropped', 's', 0.0,
+              1e6),
+    ParamSpec('clock_window', 200.0, 'effective number of frames in the clock fit', 'frames',
+              2.0, 1e6),
+    ParamSpec('jitter_guess', 0.001, 'initial stamp jitter (outlier gate until learnt)', 's',
+              1e-6, 0.1),
+    ParamSpec('drift_prior_ppm', 200.0, 'one-sigma prior on a camera clock drift', 'ppm', 0.0,
+              1e5),
+    ParamSpec('outlier_sigma', 4.0, 'stamps further from the clock line than this many jitter '
+              'sigmas stay out of the fit', '-', 1.0, 100.0),
+    ParamSpec('max_blobs', 4, 'frames with more blobs are dropped', '-', 1, 64),
+    ParamSpec('frame_id', 'map', 'frame_id of /ir_frames'),
+    ParamSpec('warn_throttle', 5.0, 'least interval between two warnings about dropped input',
+              's', 0.0, 3600.0),
+)
+
+#: counters that mean input was dropped (warned about, throttled)
+DROP_KEYS = ('unknown_camera', 'bad_stamp', 'future_stamp', 'stale_stamp',
+             'non_monotonic_stamp', 'malformed_frame', 'too_many_blobs', 'invalid_blobs',
+             'index_collision', 'frame_id_mismatch', 'camera_not_in_rig', 'unknown_camera_id')
+
+
+class FrameSyncNode(Node):
+    """Thin ROS wrapper of ``FrameSynchroniser``."""
+
+    def __init__(self, **kwargs) -> None:
+        """``kwargs`` go to rclpy's Node (context, parameter_overrides, ...)."""
+        super().__init__(NODE_NAME, **kwargs)
+        p = declare_parameters(self, SPECS)
+        self.site = load_rig_parameter(p['rig_file'])
+        self.frame_id = p['frame_id']
+        self.warn_throttle = p['warn_throttle']
+        self.sync = FrameSynchroniser(
+            self.site.camera_ids, period=p['period'], slop=p['slop'], max_wait=p['max_wait'],
+            max_interp_gap=p['max_interp_gap'], compensate=p['compensate'],
+            min_cameras=p['min_cameras'], track_gate_px=p['track_gate_px'],
+            reset_gap=p['reset_gap'], max_future=p['max_future'], max_age=p['max_age'],
+            clock_window=p['clock_window'], jitter_guess=p['jitter_guess'],
+            drift_prior_ppm=p['drift_prior_ppm'], outlier_sigma=p['outlier_sigma'],
+            max_blobs=p['max_blobs'])
+        self.diag = DiagnosticsReporter(self, 'synchroniser')
+        self.diag.counters = self.sync.counters
+        self._dropped = 0
+        self._dropped_reported = 0
+        self.pub = self.create_publisher(PointCloud2, '/ir_frames', RELIABLE_QOS)
+        self._subs = []
+        for cam in self.site.cameras:
+            cid = cam.camera_id
+            self._subs.append(self.create_subscription(
+                PolygonStamped, f'/{cam.name}/blobs',
+                lambda msg, cid=cid: self.on_blobs(cid, msg), SENSOR_QOS))
+            self._subs.append(self.create_subscription(
+                Bool, f'/{cam.name}/enable',
+                lambda msg, cid=cid: self.sync.set_camera_awake(cid, bool(msg.data)),
+                LATCHED_QOS))
+        self._values_timer = self.create_timer(1.0, self.update_values)
+        self.get_logger().info(f'synchronising {len(self.site.cameras)} cameras of '
+                               f'{self.site.source} (compensate={p["compensate"]})')
+
+    def on_blobs(self, cid: int, msg: PolygonStamped) -> None:
+        """One camera frame: check its frame_id, push it, publish the completed sets."""
+        stamp, frame_id, blobs = polygon_to_blobs(msg)
+        frame_cid = camera_id_from_frame(frame_id)
+        counters = self.sync.counters
+        if frame_cid is None:
+            counters['unknown_camera_id'] += 1
+        elif frame_cid not in self.sync.camera_ids:
+            counters['camera_not_in_rig'] += 1
+        elif frame_cid != cid:
+            counters['frame_id_mismatch'] += 1
+        else:
+            now = self.get_clock().now().nanoseconds * 1e-9
+            for fs in self.sync.push(cid, stamp, blobs, receive_time=now):
+                self.pub.publish(frame_set_to_cloud(fs, self.frame_id))
+        dropped = sum(counters[k] for k in DROP_KEYS)
+        if dropped != self._dropped:
+            self._dropped = dropped
+            reasons = ', '.join(f'{k}={counters[k]}' for k in DROP_KEYS if counters[k])
+            self.get_logger().warning(f'dropped camera input: {reasons}',
+                                      throttle_duration_sec=self.warn_throttle)
+
+    def update_values(self) -> None:
+        """Refresh the diagnostic values (skew, clocks, awake set)."""
+        stats = self.sync.skew_stats()
+        d = self.diag
+        d.set_value('skew_before_rms_ms', stats['skew_before_rms'] * 1e3)
+        d.set_value('skew_before_max_ms', stats['skew_before_max'] * 1e3)
+        d.set_value('skew_after_rms_ms', stats['skew_after_rms'] * 1e3)
+        d.set_value('awake', ','.join(str(c) for c in sorted(self.sync.awake)))
+        for cid in self.sync.camera_ids:
+            clock = self.sync.clock(cid)
+            if clock.count:
+                d.set_value(f'camera_{cid:02d}_drift_ppm', clock.drift_ppm)
+                d.set_value(f'camera_{cid:02d}_jitter_ms', clock.jitter_var ** 0.5 * 1e3)
+        fresh = self._dropped - self._dropped_reported
+        self._dropped_reported = self._dropped
+        if fresh:
+            d.set_status(WARN, f'{fresh} inputs dropped in the last period')
+        else:
+            d.set_status(OK, 'ok')
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point (ros2 run triangulation frame_sync)."""
+    return run_node(FrameSyncNode, executable=NODE_NAME, specs=SPECS, argv=argv,
+                    summary='Groups the IR frames of free-running cameras into synchronised '
+                            'frame sets on /ir_frames.')
+
+
+if __name__ == '__main__':
+    sys.exit(main())
