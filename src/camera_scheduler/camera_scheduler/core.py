@@ -30,8 +30,9 @@ Shared rules, in order, at every ``step``:
 1. failure: an enabled camera that has had its wake-up horizon and is predicted
    to see the markers (inflated clearance >= ``wake_margin_px``, footprint
    model for both policies) but delivers no good frame for ``fail_frames``
-   frame periods is marked FAILED and switched off; after ``retry_after_s`` it
-   is ASLEEP again and may be woken.
+   frame periods, or that delivers no frame at all within
+   max(``wake_timeout_s``, horizon) of its wake command, is marked FAILED and
+   switched off; after ``retry_after_s`` it is ASLEEP again and may be woken.
 2. no fix yet, estimate older than ``odom_timeout_s`` or position sigma above
    ``lost_sigma_m``: every camera that has not failed is woken (initialisation).
 3. wake every camera that enters (and has not been released, see 5).
@@ -111,7 +112,8 @@ class SchedulerConfig:
     frame_rate_hz: float = 100.0
     fail_frames: int = 10
     retry_after_s: float = 5.0
-    good_frame_timeout_s: float = 0.05
+    wake_timeout_s: float = 1.0
+    good_frame_timeout_s: float = 0.1
     blob_gate_px: float = 30.0
     odom_timeout_s: float = 0.5
     lost_sigma_m: float = 0.5
@@ -134,6 +136,7 @@ class SchedulerConfig:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}')
         for name in ('wake_up_time_s', 'horizon_margin_s', 'k_sigma', 'min_on_s',
+                     'wake_timeout_s',
                      'release_lookahead_s', 'handover_hold_s', 'retry_after_s', 'blob_gate_px',
                      'accel_sigma', 'yaw_accel_sigma', 'sector_hysteresis_deg'):
             if getattr(self, name) < 0.0:
@@ -154,6 +157,7 @@ class _Cam:
     expect_start: float | None = None
     failed_until: float | None = None
     released: bool = False
+    known_off: bool = False
     wake_up_measured: float | None = None
     wake_up_reported: float | None = None
     failures: int = 0
@@ -241,33 +245,40 @@ class CameraScheduler:
         """Look-ahead (s) for waking ``camera_id``: its wake-up time + ``horizon_margin_s``."""
         return self.wake_up_time(camera_id) + self.config.horizon_margin_s
 
-    def on_frame(self, camera_id: int, t: float, blobs: np.ndarray) -> bool:
+    def on_frame(self, camera_id: int, t: float, blobs: np.ndarray,
+                 arrival_t: float | None = None) -> bool:
         """Register one frame of ``camera_id`` captured at ``t`` (s); True if it is good.
 
         ``blobs`` (K, 3) rows (u px, v px, size). Good = >= 3 blobs and, once there is
-        an estimate, three of them within the gate of the predicted markers.
+        an estimate, three of them within the gate of the predicted markers at ``t``.
+        ``arrival_t`` (s, default ``t``) is when the frame reached the scheduler: the
+        liveness of the camera (delivering, failure, wake-up time) is judged on it.
         Frames of unknown cameras or with non-finite values are counted and ignored.
         """
         cam = self._cams.get(camera_id)
         blobs = np.asarray(blobs, dtype=float)
-        if cam is None or not math.isfinite(t) or (blobs.size and not np.all(np.isfinite(blobs))):
+        arrival = t if arrival_t is None else arrival_t
+        if (cam is None or not math.isfinite(t) or not math.isfinite(arrival)
+                or (blobs.size and (blobs.size % 3 or not np.all(np.isfinite(blobs))))):
             self.stats.rejected_inputs += 1
             return False
         blobs = blobs.reshape(-1, 3) if blobs.size else np.zeros((0, 3))
         self.stats.frames += 1
-        if cam.enabled and cam.first_frame_t is None and t >= cam.t_on:
-            cam.first_frame_t = t
-            measured = t - cam.t_on
-            if 0.0 <= measured <= 10.0:
+        if cam.enabled and cam.first_frame_t is None and arrival >= cam.t_on:
+            cam.first_frame_t = arrival
+            measured = arrival - cam.t_on
+            # only a camera known to have been asleep measures a wake-up
+            if cam.known_off and 0.0 <= measured <= 10.0:
                 old = cam.wake_up_measured
                 cam.wake_up_measured = measured if old is None else 0.5 * (old + measured)
-        cam.last_frame_t = max(cam.last_frame_t, t)
+        cam.last_frame_t = max(cam.last_frame_t, arrival)
         good = self._frame_is_good(camera_id, t, blobs)
         if good:
             self.stats.good_frames += 1
-            if cam.good_since is None or t - cam.last_good_t > self.config.good_frame_timeout_s:
-                cam.good_since = t
-            cam.last_good_t = max(cam.last_good_t, t)
+            if (cam.good_since is None
+                    or arrival - cam.last_good_t > self.config.good_frame_timeout_s):
+                cam.good_since = arrival
+            cam.last_good_t = max(cam.last_good_t, arrival)
         else:
             self.stats.bad_frames += 1
         return good
@@ -317,7 +328,7 @@ class CameraScheduler:
 
     # ------------------------------------------------------------------ oracle
     def _oracle(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(C,) bool enters, stays, will_see (at t + release_lookahead); (C,) clearance now."""
+        """(C,) bool enters, stays, will_see (t + release_lookahead); (C,) *must* clearance now."""
         cfg = self.config
         est = self.estimate
         assert est is not None
@@ -328,13 +339,13 @@ class CameraScheduler:
         taus = np.concatenate([taus_future, [cfg.release_lookahead_s]]) + (t - est.t)
         poses, covs = predict_trajectory(est, taus, accel_sigma=cfg.accel_sigma,
                                          yaw_accel_sigma=cfg.yaw_accel_sigma)
-        clear = self.model.clearance(poses[:-1], covs[:-1], k_sigma=cfg.k_sigma)  # (S, C)
-        clear_later = self.model.clearance(poses[-1:])[0]                   # (C,), raw
+        must, may = self.model.clearances(poses[:-1], covs[:-1], k_sigma=cfg.k_sigma)
+        clear_later = self.model.clearance(poses[-1:])[0]                   # (C,), nominal
         in_horizon = taus_future[:, None] <= horizons[None, :] + 1e-9       # (S, C)
-        clear_now = clear[0]
+        clear_now = must[0]
         if cfg.policy == 'footprint':
-            enters = np.any((clear >= cfg.wake_margin_px) & in_horizon, axis=0)
-            stays = clear_now >= cfg.sleep_margin_px
+            enters = np.any((may >= cfg.wake_margin_px) & in_horizon, axis=0)
+            stays = may[0] >= cfg.sleep_margin_px
             will_see = clear_later >= cfg.wake_margin_px
         else:
             table = self.sector_table
@@ -389,6 +400,8 @@ class CameraScheduler:
 
         decisions = []
         for cid, cam in self._cams.items():
+            if not cam.enabled:
+                cam.known_off = True      # every decision is published, 'off' included
             if cam.enabled != before[cid]:
                 action = Action.ACTIVATE if cam.enabled else Action.DEACTIVATE
                 reason = reasons.get(cid, '')
@@ -414,6 +427,7 @@ class CameraScheduler:
             cam.activations += 1
             self.stats.activations += 1
         else:
+            cam.known_off = True
             self.stats.deactivations += 1
 
     def _decide(self, t: float, reasons: dict[int, str]) -> None:
@@ -427,6 +441,16 @@ class CameraScheduler:
         for cid in ids:
             cam = self._cams[cid]
             i = col[cid]
+            if cam.enabled and cam.first_frame_t is None:
+                # still waking: failed only if no frame at all within wake_timeout_s
+                if t - cam.t_on >= max(cfg.wake_timeout_s, self.horizon(cid)):
+                    self._switch(cam, False, t)
+                    cam.failed_until = t + cfg.retry_after_s
+                    cam.failures += 1
+                    self.stats.failures += 1
+                    reasons[cid] = (f'camera_{cid:02d} failed: no frame {t - cam.t_on:.2f} s '
+                                    f'after the wake command')
+                continue
             expected = (cam.enabled and t >= cam.t_on + self.horizon(cid)
                         and clear_now[i] >= cfg.wake_margin_px)
             if not expected:

@@ -7,7 +7,9 @@ covariance), at ``odom_rate_hz``. A camera switched on at ``t_on`` delivers
 frames from ``t_on + wake_delay_s`` on (the wake-up delay model), one per tick
 at 100 Hz, each with the pixels of the markers it sees (``PinholeCamera`` model,
 ``truth_margin_px`` inside the image), as the driver does; a switched-off camera
-delivers nothing. ``failures`` = {camera_id: t} makes a camera deliver nothing
+delivers nothing. With ``start_awake`` every camera delivers from t = 0 until the
+first command switches it off, as the drivers start awake (``start_enabled``).
+``failures`` = {camera_id: t} makes a camera deliver nothing
 from ``t`` on (a killed driver), or empty frames if ``failure_mode='empty'``.
 
 Metrics (``ScheduleMetrics``): coverage is the fraction of ticks at which at
@@ -86,7 +88,7 @@ def simulate(site: Site, config: SchedulerConfig | None = None, *, laps: float =
              odom_rate_hz: float = 100.0, position_noise_m: float = 0.005,
              yaw_noise_rad: float = 0.005, truth_margin_px: float = 0.0,
              failures: dict[int, float] | None = None, failure_mode: str = 'silent',
-             initial_fix_s: float = 0.0, seed: int = 1,
+             initial_fix_s: float = 0.0, start_awake: bool = True, seed: int = 1,
              scheduler: CameraScheduler | None = None) -> SimResult:
     """Run the scheduler on the route for ``laps`` laps (see module doc)."""
     rng = np.random.default_rng(seed)
@@ -101,7 +103,7 @@ def simulate(site: Site, config: SchedulerConfig | None = None, *, laps: float =
     delivering = np.zeros_like(enabled)
     sees = np.zeros_like(enabled)
     t_on = {cid: -math.inf for cid in ids}
-    on = {cid: False for cid in ids}
+    on = {cid: start_awake for cid in ids}
     reasons: list[tuple[float, str]] = []
     decide_every = max(int(round(1.0 / (decision_rate_hz * dt))), 1)
     odom_every = max(int(round(1.0 / (odom_rate_hz * dt))), 1)

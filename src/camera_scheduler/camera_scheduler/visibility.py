@@ -90,14 +90,30 @@ class FootprintModel:
 
     def clearance(self, poses: np.ndarray, covariances: np.ndarray | None = None, *,
                   k_sigma: float = 3.0) -> np.ndarray:
-        """(S, C) inflated clearance in px of all three markers (see module doc)."""
+        """(S, C) inflated clearance in px of all three markers (see module doc).
+
+        A negative ``k_sigma`` gives the optimistic clearance (markers *may* be inside).
+        """
+        return self.clearances(poses, covariances, k_sigma=k_sigma)[0]
+
+    def clearances(self, poses: np.ndarray, covariances: np.ndarray | None = None, *,
+                   k_sigma: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+        """(S, C) clearances in px with ``-k_sigma`` and ``+k_sigma`` sigma of inflation.
+
+        Returns (must, may): *must* >= m means all three markers are at least m px
+        inside the image even ``k_sigma`` sigma off their predicted pixel; *may* >= m
+        means they can be, within ``k_sigma`` sigma.
+        """
         pixels, sigma, front = self.project(poses, covariances)
-        inflate = k_sigma * sigma
-        low = pixels - inflate
-        high = self._size[None, :, None, :] - pixels - inflate
-        per_marker = np.minimum(low, high).min(axis=-1)                  # (S, C, 3)
-        per_marker = np.where(front, per_marker, -np.inf)
-        return per_marker.min(axis=-1)
+        out = []
+        for k in (k_sigma, -k_sigma):
+            inflate = k * sigma
+            low = pixels - inflate
+            high = self._size[None, :, None, :] - pixels - inflate
+            per_marker = np.minimum(low, high).min(axis=-1)              # (S, C, 3)
+            per_marker = np.where(front, per_marker, -np.inf)
+            out.append(per_marker.min(axis=-1))
+        return out[0], out[1]
 
     def visible_markers(self, pose: np.ndarray, camera_id: int, margin_px: float = 0.0
                         ) -> np.ndarray:

@@ -1,0 +1,250 @@
+"""camera_scheduler node: wakes and sleeps the IR cameras from the EKF prediction.
+
+Subscribes ``/winder/odom`` (RELIABLE), every ``/camera_NN/blobs`` (SENSOR) and,
+optionally, ``/diagnostics`` (the drivers' measured ``wake_up_time_s``).
+Publishes ``/camera_NN/enable`` (std_msgs/Bool, LATCHED) for every camera of the rig
+and ``/camera_scheduler/active`` (diagnostic_msgs/DiagnosticArray, LATCHED) on every
+change. All decisions are made by ``camera_scheduler.core.CameraScheduler``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PolygonStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from std_msgs.msg import Bool
+
+from camera_scheduler.conversions import active_message, estimate_from_odometry
+from camera_scheduler.core import Action, CameraScheduler, POLICIES, SchedulerConfig
+from camera_scheduler.sector import derive_sector_table
+from lsvls_ros.conversions import polygon_to_blobs
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
+from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from lsvls_ros.runner import run_node
+from lsvls_ros.site import load_rig_parameter
+
+NODE_NAME = 'camera_scheduler'
+_C = SchedulerConfig()
+
+SPECS = (
+    ParamSpec('rig_file', '', "site file ('' = params/rig.yaml)", read_only=True),
+    ParamSpec('policy', _C.policy, 'visibility oracle', choices=POLICIES, read_only=True),
+    ParamSpec('decision_rate_hz', 50.0, 'rate of the decision timer', 'Hz', 1.0, 1000.0,
+              read_only=True),
+    ParamSpec('odom_topic', '/winder/odom', 'winder estimate (nav_msgs/Odometry)',
+              read_only=True),
+    ParamSpec('use_driver_wake_up_time', True,
+              "take each camera's wake-up time from its driver's /diagnostics"),
+    ParamSpec('wake_up_diagnostic_key', 'wake_up_time_s',
+              "key of the wake-up time in the drivers' diagnostics", read_only=True),
+    ParamSpec('use_initial_pose', False,
+              'choose the first cameras from initial_pose (false: all awake until a fix)',
+              read_only=True),
+    ParamSpec('initial_pose', [0.0, 0.0, 0.0], 'x, y, yaw of the winder at start',
+              'm, m, rad', read_only=True),
+    ParamSpec('wake_up_time_s', _C.wake_up_time_s,
+              'enable command -> first frame, used until measured', 's', 0.0, 10.0),
+    ParamSpec('horizon_margin_s', _C.horizon_margin_s, 'added to the wake-up time', 's',
+              0.0, 10.0),
+    ParamSpec('horizon_step_s', _C.horizon_step_s, 'sampling of the look-ahead', 's',
+              0.005, 1.0),
+    ParamSpec('k_sigma', _C.k_sigma, 'marker inflation in standard deviations', '-', 0.0,
+              10.0),
+    ParamSpec('wake_margin_px', _C.wake_margin_px,
+              'inflated markers this far inside the image wake a camera', 'px', -500.0, 500.0),
+    ParamSpec('sleep_margin_px', _C.sleep_margin_px,
+              'awake cameras stay while the inflated markers are this far inside', 'px',
+              -500.0, 500.0),
+    ParamSpec('min_on_s', _C.min_on_s, 'minimum on-time of a woken camera', 's', 0.0, 60.0),
+    ParamSpec('min_cameras', _C.min_cameras, 'cameras that must see all three markers', '-',
+              1, 16),
+    ParamSpec('early_release', _C.early_release,
+              'sleep outgoing cameras once the incoming ones deliver'),
+    ParamSpec('release_lookahead_s', _C.release_lookahead_s,
+              'a camera is outgoing if the markers leave it within this time', 's', 0.0, 10.0),
+    ParamSpec('handover_hold_s', _C.handover_hold_s,
+              'incoming cameras must deliver this long before a release', 's', 0.0, 10.0),
+    ParamSpec('frame_rate_hz', _C.frame_rate_hz, 'camera frame rate', 'Hz', 1.0, 1000.0),
+    ParamSpec('fail_frames', _C.fail_frames,
+              'frames without a good one that mark an expected camera failed', '-', 1, 10000),
+    ParamSpec('retry_after_s', _C.retry_after_s, 'a failed camera may be woken again after',
+              's', 0.0, 3600.0),
+    ParamSpec('wake_timeout_s', _C.wake_timeout_s,
+              'a woken camera without any frame this long is failed', 's', 0.0, 60.0),
+    ParamSpec('good_frame_timeout_s', _C.good_frame_timeout_s,
+              'a camera delivers while its last good frame is younger', 's', 0.001, 10.0),
+    ParamSpec('blob_gate_px', _C.blob_gate_px,
+              'blob-to-predicted-marker gate (plus k_sigma sigma)', 'px', 0.0, 1024.0),
+    ParamSpec('odom_timeout_s', _C.odom_timeout_s,
+              'older estimates mean lost: all cameras awake', 's', 0.01, 60.0),
+    ParamSpec('lost_sigma_m', _C.lost_sigma_m, 'position sigma above which the track is lost',
+              'm', 0.001, 100.0),
+    ParamSpec('accel_sigma', _C.accel_sigma, 'unmodelled linear acceleration (1 sigma)',
+              'm/s^2', 0.0, 100.0),
+    ParamSpec('yaw_accel_sigma', _C.yaw_accel_sigma, 'unmodelled angular acceleration',
+              'rad/s^2', 0.0, 100.0),
+    ParamSpec('sector_margin_px', _C.sector_margin_px,
+              'image border for deriving the theta-sector table', 'px', 0.0, 300.0,
+              read_only=True),
+    ParamSpec('sector_hysteresis_deg', _C.sector_hysteresis_deg,
+              'sector policy: a working camera stays this far past its sector', 'deg', 0.0,
+              45.0),
+)
+_CONFIG_KEYS = [f for f in SchedulerConfig.__dataclass_fields__]
+
+
+class CameraSchedulerNode(Node):
+    """Thin wrapper of CameraScheduler: converts messages, runs the decision timer."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        p = declare_parameters(self, SPECS)
+        self.p = p
+        if p['sleep_margin_px'] > p['wake_margin_px']:
+            raise ParameterError(f"node {NODE_NAME!r}: parameter 'sleep_margin_px' "
+                                 f"({p['sleep_margin_px']}) must not exceed 'wake_margin_px' "
+                                 f"({p['wake_margin_px']})")
+        if len(p['initial_pose']) != 3:
+            raise ParameterError(f"node {NODE_NAME!r}: parameter 'initial_pose' must be "
+                                 f'[x, y, yaw], got {p["initial_pose"]!r}')
+        self.site = load_rig_parameter(p['rig_file'])
+        config = SchedulerConfig(**{k: p[k] for k in _CONFIG_KEYS})
+        initial = tuple(p['initial_pose']) if p['use_initial_pose'] else None
+        self.core = CameraScheduler(self.site, config, initial_pose=initial,
+                                    start_time=self._now())
+        table = self.core.sector_table or derive_sector_table(
+            self.site, margin_px=p['sector_margin_px'])
+        self.get_logger().info(f'policy {p["policy"]}; {table.format()}')
+
+        self.enable_pubs = {cam.camera_id: self.create_publisher(
+            Bool, f'/{cam.name}/enable', LATCHED_QOS) for cam in self.site.cameras}
+        self.active_pub = self.create_publisher(DiagnosticArray, '/camera_scheduler/active',
+                                                LATCHED_QOS)
+        self.create_subscription(Odometry, p['odom_topic'], self._on_odom, RELIABLE_QOS)
+        for cam in self.site.cameras:
+            self.create_subscription(PolygonStamped, f'/{cam.name}/blobs',
+                                     lambda msg, cid=cam.camera_id: self._on_blobs(cid, msg),
+                                     SENSOR_QOS)
+        self._names = {cam.name: cam.camera_id for cam in self.site.cameras}
+        if p['use_driver_wake_up_time']:
+            self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        self.diag = DiagnosticsReporter(self, 'scheduler')
+        self._warned: dict[str, float] = {}
+        self._published: dict[int, bool] = {}
+        self._switches = 0
+        self._active_sent = False
+        self.create_timer(1.0 / p['decision_rate_hz'], self._tick)
+        self.create_timer(1.0, self._update_diagnostics)
+
+    # ------------------------------------------------------------ helpers
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _warn(self, key: str, text: str, period_s: float = 5.0) -> None:
+        now = self._now()
+        if now - self._warned.get(key, -math.inf) >= period_s:
+            self._warned[key] = now
+            self.get_logger().warning(text)
+
+    # ------------------------------------------------------------ callbacks
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            est = estimate_from_odometry(msg)
+        except ValueError:
+            est = None
+        if est is None or not self.core.update_estimate(est):
+            self.diag.count('odom_rejected')
+            self._warn('odom', f'{self.p["odom_topic"]}: malformed or non-finite odometry '
+                               'dropped')
+
+    def _on_blobs(self, camera_id: int, msg: PolygonStamped) -> None:
+        stamp, _, blobs = polygon_to_blobs(msg)
+        rejected = self.core.stats.rejected_inputs
+        self.core.on_frame(camera_id, stamp, blobs, arrival_t=self._now())
+        if self.core.stats.rejected_inputs != rejected:
+            self.diag.count('frames_rejected')
+            self._warn(f'blobs{camera_id}', f'camera_{camera_id:02d}/blobs: non-finite frame '
+                                            'dropped')
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        key = self.p['wake_up_diagnostic_key']
+        for status in msg.status:
+            cid = self._names.get(status.hardware_id)
+            if cid is None:
+                continue
+            for kv in status.values:
+                if kv.key != key:
+                    continue
+                try:
+                    value = float(kv.value)
+                except ValueError:
+                    value = math.nan
+                if not self.core.set_wake_up_time(cid, value):
+                    self.diag.count('wake_up_time_rejected')
+                    self._warn('wake', f'{status.hardware_id}: bad {key} {kv.value!r}')
+
+    def _tick(self) -> None:
+        now = self._now()
+        decisions = self.core.step(now)
+        reasons = list(dict.fromkeys(d.reason for d in decisions
+                                     if d.action is not Action.KEEP and d.reason))
+        for d in decisions:
+            if self._published.get(d.camera_id) != d.enabled:
+                self.enable_pubs[d.camera_id].publish(Bool(data=d.enabled))
+                if d.camera_id in self._published:
+                    self._switches += 1
+                self._published[d.camera_id] = d.enabled
+        if reasons or not self._active_sent:
+            self._active_sent = True
+            states = {d.camera_id: d.state for d in decisions}
+            reason = '; '.join(reasons) or 'start'
+            self.active_pub.publish(active_message(now, states, reason))
+            for text in reasons:
+                self.get_logger().info(text)
+
+    def _update_diagnostics(self) -> None:
+        st = self.core.stats
+        now = self._now()
+        awake = self.core.awake()
+        failed = self.core.failed()
+        coverage = 1.0 - st.undercovered_steps / max(st.coverage_steps, 1)
+        d = self.diag
+        d.set_value('policy', self.p['policy'])
+        d.set_value('coverage', coverage)
+        d.set_value('awake_count', len(awake))
+        d.set_value('awake', ','.join(str(c) for c in awake))
+        d.set_value('delivering', ','.join(str(c) for c in self.core.camera_ids
+                                           if self.core.delivering(c, now)))
+        d.set_value('switches', self._switches)
+        d.set_value('failed_cameras', ','.join(str(c) for c in failed))
+        d.set_value('failures', st.failures)
+        d.set_value('replacements', st.replacements)
+        d.set_value('retries', st.retries)
+        d.set_value('frames', st.frames)
+        d.set_value('good_frames', st.good_frames)
+        d.set_value('rejected_inputs', st.rejected_inputs)
+        wake = [self.core.wake_up_time(c) for c in self.core.camera_ids]
+        d.set_value('wake_up_time_max_s', max(wake))
+        d.set_value('last_reason', self.core.last_reason)
+        if failed:
+            d.set_status(WARN, f'failed cameras: {",".join(str(c) for c in failed)}')
+        elif self.core.estimate is None:
+            d.set_status(WARN, 'no fix yet: all cameras awake')
+        else:
+            d.set_status(OK, f'{len(awake)} awake')
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the camera_scheduler node; returns the exit code (2 on bad parameters)."""
+    return run_node(CameraSchedulerNode, executable=NODE_NAME,
+                    summary='Wakes and sleeps the IR cameras from the EKF prediction.',
+                    specs=SPECS, argv=argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
