@@ -2,12 +2,12 @@
 
 import math
 
-from lsvls_core.rig import load_site
 import numpy as np
 import pytest
 from synth import ClockModel, simulate
-from triangulation.sync import associate_blobs, CameraClock, FrameSynchroniser, \
-    interpolate_blobs
+
+from lsvls_core.rig import load_site
+from triangulation.sync import associate_blobs, CameraClock, FrameSynchroniser, interpolate_blobs
 
 BLOB = np.array([[500.0, 400.0, 3.0]])
 

@@ -56,15 +56,17 @@ def dlt_triangulate(P: np.ndarray, uv: np.ndarray, mask: np.ndarray) -> np.ndarr
     ``P`` (B, V, 3, 4), ``uv`` (B, V, 2) px, ``mask`` (B, V) bool. Returns (B, 3)
     world points (metres); NaN rows where fewer than two views are unmasked or
     the system is singular. Each view gives the rows u P3 - P1 and v P3 - P2,
-    normalised to unit length; the point is the least-squares solution with
+    divided by |P3[:3]| so that its algebraic error is depth times pixel error
+    (as cv2.triangulatePoints for P of similar scale); the point is the least-squares solution with
     X4 = 1 (inhomogeneous DLT, exact for finite points such as the markers),
     solved through the 3x3 normal equations (a singular system gives NaN).
     """
     rows = np.concatenate([uv[..., 0, None] * P[..., 2, :] - P[..., 0, :],
                            uv[..., 1, None] * P[..., 2, :] - P[..., 1, :]], axis=1)
-    m = np.concatenate([mask, mask], axis=1)
-    norm = np.sqrt((rows * rows).sum(axis=-1))
-    rows = rows * (m / np.where(norm > 0, norm, 1.0))[..., None]
+    p3 = P[..., 2, :3]
+    scale = mask / np.sqrt((p3 * p3).sum(axis=-1))  # (B, V): a view's rows ~ depth * px
+    m = np.concatenate([scale, scale], axis=1)
+    rows = rows * m[..., None]
     At = rows[..., :3].transpose(0, 2, 1)
     AtA = At @ rows[..., :3]
     Atb = -(At @ rows[..., 3:4])
