@@ -56,8 +56,8 @@ def run(site, start, stop, camera_ids, seed, *, compensate=True, speed_scale=1.0
             p[3] = (p[3] + np.pi) % (2 * np.pi) - np.pi
             pe.append(p)
             pd.append(p @ np.linalg.solve(r.pose_covariance, p))
-    return Run(np.array(me), np.array(md), np.array(pe), np.array(pd), np.array(te), np.array(tr), sets,
-               len(me), sync, tri)
+    return Run(np.array(me), np.array(md), np.array(pe), np.array(pd), np.array(te),
+               np.array(tr), sets, len(me), sync, tri)
 
 
 def rmse(err: np.ndarray) -> float:
