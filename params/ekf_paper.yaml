@@ -1,61 +1,66 @@
 # ekf_tracker preset `paper`: R and Q exactly as the paper's section 3.2:
-# R = diag(0.005^2, 0.005^2, 0.005^2, 0.0005^2) (pose mode; markers mode: 0.005^2
-# per marker coordinate), Q = diag(0.01, 0.01, 0.01, 0.001) for every derivative
-# order, added once per prediction step. The measurement covariance is ignored.
+# R = diag(0.005^2, 0.005^2, 0.005^2, 0.0005^2) in pose mode (markers mode: 0.005^2 per
+# marker coordinate); Q = diag(0.01, 0.01, 0.01, 0.001) for every derivative order,
+# added once per prediction step; the measurement covariance is not used.
+# (snap_density is unused with process_model per_step.)
+# Written by `python -m ekf_tracker.presets`.
 # Run: python -m ekf_tracker.ekf_node --ros-args --params-file params/ekf_paper.yaml
 
 ekf_tracker:
   ros__parameters:
     # site file giving the marker layout; empty = params/rig.yaml [-]
     rig_file: ''
-    # markers: fuse /winder/markers (9-vector, nonlinear h); pose: fuse /winder/pose_measured (H =
-    # [I4 0]) [-] (markers | pose)
+    # markers: fuse /winder/markers (9-vector, nonlinear h); pose: fuse /winder/pose_measured (H
+    # = [I4 0]) [-] (markers | pose)
     measurement_mode: 'markers'
-    # rate of /winder/odom [Hz] range 1.0..1000.0
+    # rate of /winder/odom [Hz], range 1.0 .. 1000.0
     publish_rate: 100.0
     # world frame of the pose [-]
     frame_id: 'map'
     # frame of the twist [-]
     child_frame_id: 'winder_base'
-    # look-ahead of /winder/pose_predicted; 0 = not published [s] range 0.0..10.0
+    # look-ahead of /winder/pose_predicted; 0 = not published [s], range 0.0 .. 10.0
     lookahead_s: 0.5
     # stop publishing this long after the last accepted measurement (odometry would be pure
-    # extrapolation) [s] range 0.01..60.0
+    # extrapolation) [s], range 0.01 .. 60.0
     publish_timeout_s: 1.0
-    # variance written for roll, pitch, wx, wy (not estimated: planar winder) [rad^2, rad^2/s^2]
-    # range 0.0..1.0e12
+    # variance written for roll, pitch, wx, wy (not estimated: planar winder) [rad^2,
+    # rad^2/s^2], range 0.0 .. 1.0e12
     unobserved_variance: 1.0e6
     # white_snap: Q from continuous white snap with snap_density; per_step: Q = diag(q_per_step)
     # once per prediction (paper) [-] (white_snap | per_step)
     process_model: 'per_step'
     # diagonal of the per-step Q, order [x y z th | vx vy vz w | ax .. | jx ..] [squared state
-    # units] range 0.0..1.0e6
+    # units], range 0.0 .. 1.0e6
     q_per_step: [0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001]
-    # white-snap spectral densities of x, y, z and theta [m^2/s^7, rad^2/s^7] range 0.0..1.0e6
-    snap_density: [3.25221e-4, 3.25221e-4, 1.07626e-11, 1.32018e-10]
+    # white-snap spectral densities of x, y, z and theta [m^2/s^7, rad^2/s^7], range 0.0 ..
+    # 1.0e6
+    snap_density: [1.756292e-4, 1.756292e-4, 1.076261e-11, 1.320179e-10]
     # R = covariance sent with each measurement (else the fixed r_pose / r_marker) [-]
     use_measurement_covariance: false
-    # fixed R diagonal of the pose mode (x y z theta) [m^2, rad^2] range 0.0..1.0
+    # fixed R diagonal of the pose mode (x y z theta) [m^2, rad^2], range 0.0 .. 1.0
     r_pose: [2.5e-5, 2.5e-5, 2.5e-5, 2.5e-7]
-    # fixed variance of each marker coordinate (markers mode) [m^2] range 1.0e-12..1.0
+    # fixed variance of each marker coordinate (markers mode) [m^2], range 1.0e-12 .. 1.0
     r_marker: 2.5e-5
-    # chi-square gate probability; 1.0 = no gating [-] range 0.5..1.0
+    # chi-square gate probability; 1.0 = no gating [-], range 0.5 .. 1.0
     gate_probability: 0.9999
-    # this many gated measurements in a row re-initialise the filter (a jump) [-] range 1..100000
+    # this many gated measurements in a row re-initialise the filter (a jump) [-], range 1 ..
+    # 100000
     max_consecutive_gated: 25
-    # a longer gap since the last accepted measurement re-initialises the filter [s] range
-    # 0.01..3600.0
+    # a longer gap since the last accepted measurement re-initialises the filter [s], range 0.01
+    # .. 3600.0
     max_gap_s: 1.0
-    # late measurements up to this age are applied at their stamp (roll back and replay) [s] range
-    # 0.001..10.0
+    # late measurements up to this age are applied at their stamp (roll back and replay) [s],
+    # range 0.001 .. 10.0
     history_s: 0.3
-    # a stamp this far before the filter time restarts the filter (clock reset) [s] range
-    # 0.001..3600.0
+    # a stamp this far before the filter time restarts the filter (clock reset) [s], range 0.001
+    # .. 3600.0
     backwards_reset_s: 1.0
-    # the two initialising fixes must be closer than this [s] range 0.001..60.0
+    # the two initialising fixes must be closer than this [s], range 0.001 .. 60.0
     init_max_interval_s: 0.5
-    # prior sigma of the accelerations at initialisation (x y z theta) [m/s^2, rad/s^2] range
-    # 0.0..1000.0
+    # prior sigma of the accelerations at initialisation (x y z theta) [m/s^2, rad/s^2], range
+    # 0.0 .. 1000.0
     init_sigma_acc: [0.5, 0.5, 0.1, 0.5]
-    # prior sigma of the jerks at initialisation (x y z theta) [m/s^3, rad/s^3] range 0.0..1000.0
+    # prior sigma of the jerks at initialisation (x y z theta) [m/s^3, rad/s^3], range 0.0 ..
+    # 1000.0
     init_sigma_jerk: [0.2, 0.2, 0.05, 0.2]

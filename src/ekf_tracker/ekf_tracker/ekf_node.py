@@ -26,6 +26,7 @@ from ekf_tracker.conversions import (
     pose_msg_from_state,
 )
 from ekf_tracker.filter import EkfConfig, PAPER_Q_STEP, PAPER_R_POSE, tuned_snap_density, WinderEkf
+from ekf_tracker.presets import CONFIG_SCALARS, CONFIG_TUPLES
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import RELIABLE_QOS
@@ -85,17 +86,13 @@ SPECS = (
               'initialisation (x y z theta)', 'm/s^3, rad/s^3', 0.0, 1e3, read_only=True),
 )
 
-_CONFIG_KEYS = ('process_model', 'use_measurement_covariance', 'r_marker', 'gate_probability',
-                'max_consecutive_gated', 'max_gap_s', 'history_s', 'backwards_reset_s',
-                'init_max_interval_s')
-_CONFIG_TUPLES = ('q_per_step', 'snap_density', 'r_pose', 'init_sigma_acc', 'init_sigma_jerk')
 _WARN_OUTCOMES = ('invalid', 'late', 'reset_gap', 'reset_jump', 'reset_time_backwards')
 
 
 def config_from_params(values: dict, markers) -> EkfConfig:
     """EkfConfig from the node's parameter values (raises ValueError on a bad combination)."""
-    kwargs = {k: values[k] for k in _CONFIG_KEYS}
-    kwargs.update({k: tuple(float(v) for v in values[k]) for k in _CONFIG_TUPLES})
+    kwargs = {k: values[k] for k in CONFIG_SCALARS}
+    kwargs.update({k: tuple(float(v) for v in values[k]) for k in CONFIG_TUPLES})
     return EkfConfig(markers=markers, **kwargs)
 
 

@@ -61,9 +61,9 @@ def tuned_snap_density(route: CircularRoute | None = None) -> tuple[float, float
     """Snap densities (x, y, z in m^2/s^7, theta in rad^2/s^7) of the tuned preset.
 
     * x, y: the deterministic snap of the circle, amplitude S = r w^4
-      (0.0301 m/s^4 on the default route: r 2 m, lap 17.94 s, 0.70 m/s), as the
-      equivalent white density ``model.equivalent_snap_density`` for 3 mm marker
-      noise at 100 Hz, plus the wobble below.
+      (0.0301 m/s^4 on the default route: r 2 m, lap 17.94 s, 0.70 m/s), RMS
+      S / sqrt(2), as the equivalent white density ``model.equivalent_snap_density``
+      for 3 mm marker noise at 100 Hz, plus the wobble below.
     * wobble: a speed irregularity of 1 % of the route speed per lap
       (``model.wobble_snap_density``); it enters x, y and, divided by r^2, theta
       (the yaw rate of a winder on the circle is v / r).
@@ -71,7 +71,8 @@ def tuned_snap_density(route: CircularRoute | None = None) -> tuple[float, float
     """
     route = route or CircularRoute()
     circle = model.equivalent_snap_density(
-        model.route_snap_amplitude(route.radius, route.lap_period), TUNED_MARKER_SIGMA_M,
+        model.route_snap_amplitude(route.radius, route.lap_period) / math.sqrt(2.0),
+        TUNED_MARKER_SIGMA_M,
         TUNED_RATE_HZ)
     wobble = wobble_snap_densities(route)
     return (circle + wobble[0], circle + wobble[1], wobble[2], wobble[3])

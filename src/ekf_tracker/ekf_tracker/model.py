@@ -91,23 +91,26 @@ def white_snap_q(dt: float, density: np.ndarray) -> np.ndarray:
 
 
 def route_snap_amplitude(radius: float, lap_period: float) -> float:
-    """Snap amplitude r w^4 (m/s^4) of x and y on a circle driven at w = 2 pi / lap."""
+    """Snap amplitude r w^4 (m/s^4) of x and y on a circle driven at w = 2 pi / lap.
+
+    Each coordinate is a sinusoid: its snap has RMS value r w^4 / sqrt(2).
+    """
     w = 2.0 * math.pi / lap_period
     return radius * w ** 4
 
 
-def equivalent_snap_density(snap_amplitude: float, sigma_m: float, rate_hz: float) -> float:
-    """White-snap density (m^2/s^7) that stands for a deterministic snap of the given amplitude.
+def equivalent_snap_density(snap_rms: float, sigma_m: float, rate_hz: float) -> float:
+    """White-snap density (m^2/s^7) that stands for a slowly varying snap of RMS ``snap_rms``.
 
     A constant-jerk filter with snap density q and measurements of variance
     sigma^2 at ``rate_hz`` has the steady-state bandwidth B = (q / r')^(1/8),
-    r' = sigma^2 / rate (the noise density). A true snap of amplitude S leaves a
-    position lag ~ S / B^4, whose square we ask to equal the process-noise share
-    of the position variance ~ q / B^7. Hence q = S^2 / B, and with B from q:
-    q = S^(16/9) r'^(1/9). The result depends only weakly (1/9 power) on sigma.
+    r' = sigma^2 / rate (the noise density). A true snap s (slow against B) leaves a
+    position lag ~ s / B^4, whose mean square we ask to equal the process-noise
+    share of the position variance ~ q / B^7. Hence q = s_rms^2 / B, and with B
+    from q: q = s_rms^(16/9) r'^(1/9). It depends only weakly (1/9 power) on sigma.
     """
     noise_density = sigma_m * sigma_m / rate_hz
-    return snap_amplitude ** (16.0 / 9.0) * noise_density ** (1.0 / 9.0)
+    return snap_rms ** (16.0 / 9.0) * noise_density ** (1.0 / 9.0)
 
 
 def wobble_snap_density(speed_sigma: float, horizon_s: float) -> float:

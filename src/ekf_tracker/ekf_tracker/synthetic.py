@@ -88,12 +88,13 @@ def stream(cfg: SyntheticConfig) -> Iterator[Sample]:
     density = (wobble_snap_densities(cfg.route) if cfg.wobble_density is None
                else cfg.wobble_density)
     wobble = np.zeros(model.DIM_X)
+    fast = model.FastModel()
     previous = cfg.start_time_s
     for t in stamps:
         dt = t - previous
         previous = t
         if dt > 0:
-            wobble = model.transition_matrix(dt) @ wobble + _white_snap_noise(dt, density, rng)
+            wobble = fast.transition(dt) @ wobble + _white_snap_noise(dt, density, rng)
         lost = rng.random() < cfg.drop_probability
         if lost or any(a <= t < b for a, b in bursts):
             continue
@@ -127,9 +128,8 @@ def make_sample(cfg: SyntheticConfig, t: float, rng: np.random.Generator,
     for i in range(3):
         scale = rng.uniform(*cfg.sigma_scale_range)
         sig = scale * np.array([cfg.sigma_across, cfg.sigma_along, cfg.sigma_z])
-        cov = rot @ np.diag(sig ** 2) @ rot.T
-        covs[i] = cov
-        markers[i] = true_markers[i] + rng.multivariate_normal(np.zeros(3), cov)
+        covs[i] = rot @ np.diag(sig ** 2) @ rot.T
+        markers[i] = true_markers[i] + rot @ (sig * rng.standard_normal(3))
     r9 = np.zeros((9, 9))
     for i in range(3):
         r9[3 * i:3 * i + 3, 3 * i:3 * i + 3] = covs[i]
@@ -177,8 +177,9 @@ def run(ekf: WinderEkf, samples: list[Sample], mode: str, burn_in_s: float = 3.0
 
 
 def nees(result: RunResult) -> np.ndarray:
-    """(N,) normalised estimation error squared of the full 16-state."""
+    """(N,) normalised estimation error squared of the full 16-state (theta error wrapped)."""
     err = result.estimate - result.truth
+    err[:, 3] = np.mod(err[:, 3] + math.pi, 2.0 * math.pi) - math.pi
     return np.einsum('ni,ni->n', err, np.linalg.solve(result.covariance, err[..., None])[..., 0])
 
 
