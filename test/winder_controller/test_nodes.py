@@ -5,6 +5,7 @@ import pathlib
 import subprocess
 import sys
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, TwistStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
@@ -43,6 +44,12 @@ def test_closed_loop_on_the_simulator():
         node.create_subscription(PoseArray, '/winder/markers_true', markers.append,
                                  RELIABLE_QOS)
         node.create_subscription(Path, '/winder/helix', helix.append, LATCHED_QOS)
+        diags = {}
+
+        def on_diag(msg):
+            for status in msg.status:
+                diags[status.name] = {kv.key: kv.value for kv in status.values}
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
         client = node.create_client(SetBool, '/winder_controller/enable_winding')
         assert spin_until(ex, lambda: len(truth) > 0 and len(signals) > 0, 60.0), \
             (sim.poll(), ctl.poll())
@@ -81,6 +88,14 @@ def test_closed_loop_on_the_simulator():
         hz = np.array([p.pose.position.z for p in helix[-1].poses])
         assert len(hz) > 100 and np.all(hz >= ROUTE.height - 1e-9)
         assert np.all(np.diff(hz) <= 1e-12)   # older fibre has risen further
+
+        # diagnostics of both nodes
+        assert spin_until(ex, lambda: {'winder_controller: route following',
+                                       'winder_sim: plant'} <= set(diags), 10.0), diags
+        ctl_diag = diags['winder_controller: route following']
+        assert ctl_diag['mode'] == 'FOLLOW' and ctl_diag['watchdog_ok'] == 'True'
+        assert abs(float(ctl_diag['cross_track_rms_last_lap'])) < 5e-3
+        assert float(diags['winder_sim: plant']['speed']) == pytest.approx(ROUTE.speed, rel=1e-3)
 
         # stop and restart winding through the service
         assert client.wait_for_service(timeout_sec=30.0)
