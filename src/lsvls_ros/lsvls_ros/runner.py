@@ -44,6 +44,12 @@ def run_node(factory: Callable[[], Node], *, executable: str, summary: str,
     except (ConfigError, ParameterError) as exc:
         print(f'{executable}: error: {exc}', file=sys.stderr)
         code = 2
+    except Exception:  # noqa: BLE001 - see below
+        # Ctrl-C shuts the context down while a callback may be taking a message or
+        # publishing; rclpy then raises (RCLError, RuntimeError) from inside spin. That
+        # is the clean-stop path, not a failure; anything else is re-raised.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
