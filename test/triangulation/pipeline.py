@@ -26,12 +26,12 @@ class Run:
 
 
 def run(site, start, stop, camera_ids, seed, *, compensate=True, speed_scale=1.0,
-        pixel_sigma=0.5, quantise=True, warmup=0.5, **sim):
+        pixel_sigma=0.5, quantise=True, warmup=0.5, tri_kwargs=None, **sim):
     rng = np.random.default_rng(seed)
     frames = simulate(site, start, stop, camera_ids, rng, pixel_sigma=pixel_sigma,
                       quantise=quantise, speed_scale=speed_scale, **sim)
     sync = FrameSynchroniser(site.camera_ids, compensate=compensate)
-    tri = Triangulator(site)
+    tri = Triangulator(site, **(tri_kwargs or {}))
     capture = {(f.camera_id, f.stamp): f.capture for f in frames}
     me, md, pe, pd, te, tr = [], [], [], [], [], []
     sets = 0

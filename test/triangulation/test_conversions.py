@@ -3,6 +3,7 @@ import math
 import numpy as np
 import pytest
 from sensor_msgs.msg import PointCloud2
+
 from triangulation.conversions import (
     cloud_to_markers,
     cloud_to_observations,

@@ -217,3 +217,13 @@ def test_skew_compensation_without_pixel_noise(site):
     on, off = run(site, **kw), run(site, compensate=False, **kw)
     assert rmse(off.marker_err) > 2e-3
     assert rmse(off.marker_err) / rmse(on.marker_err) > 10.0
+
+
+def test_tracked_correspondences_equal_the_full_search(site):
+    kw = dict(start=0.5, stop=2.5, camera_ids=[1, 2, 3, 4], seed=13)
+    tracked = run(site, **kw)
+    searched = run(site, tri_kwargs={'track_gate_px': 0.0}, **kw)
+    assert tracked.tri.counters['tracked'] >= 0.95 * tracked.solved
+    assert searched.tri.counters['tracked'] == 0
+    assert tracked.solved == searched.solved
+    assert np.allclose(tracked.marker_err, searched.marker_err, atol=1e-9)

@@ -127,7 +127,7 @@ def find_clusters(P: np.ndarray, F: np.ndarray, uv: np.ndarray, counts: tuple[in
     dist = np.hypot(proj[:, :, None, 0] - blobs[None, :, :, 0],
                     proj[:, :, None, 1] - blobs[None, :, :, 1])  # (K, N, Kmax)
     best = dist.argmin(axis=2)
-    best_d = np.take_along_axis(dist, best[..., None], axis=2)[..., 0]
+    best_d = dist.min(axis=2)
     sig = np.where((best_d <= reprojection_gate_px) & (w > 0), best, -1)
     rows = np.arange(k)
     sig[rows, ci] = local[i]

@@ -225,27 +225,24 @@ class CameraClock:
 def associate_blobs(a: np.ndarray, b: np.ndarray, gate_px: float) -> list[tuple[int, int]]:
     """Greedy nearest-neighbour pairs (i, j) between (Ka, >=2) and (Kb, >=2) blob arrays.
 
-    Pairs further apart than ``gate_px`` pixels are not made; each blob is used once.
+    Pairs further apart than ``gate_px`` pixels are not made; each blob is used
+    once. Pure Python: the Wiimote reports at most four blobs.
     """
-    if a.shape[0] == 0 or b.shape[0] == 0:
-        return []
-    dist = np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
+    la = a[:, :2].tolist()
+    lb = b[:, :2].tolist()
+    cands = sorted((math.hypot(pa[0] - pb[0], pa[1] - pb[1]), i, j)
+                   for i, pa in enumerate(la) for j, pb in enumerate(lb))
     pairs: list[tuple[int, int]] = []
-    flat = np.argsort(dist, axis=None)
     used_a: set[int] = set()
     used_b: set[int] = set()
-    nb = b.shape[0]
-    for k in flat:
-        i, j = divmod(int(k), nb)
-        if dist[i, j] > gate_px:
+    for d, i, j in cands:
+        if d > gate_px:
             break
         if i in used_a or j in used_b:
             continue
         pairs.append((i, j))
         used_a.add(i)
         used_b.add(j)
-        if len(used_a) == a.shape[0] or len(used_b) == nb:
-            break
     return pairs
 
 
@@ -262,14 +259,19 @@ def interpolate_blobs(frame_a: np.ndarray, t_a: float, frame_b: np.ndarray, t_b:
     near_a = alpha <= 0.5
     base, other = (frame_a, frame_b) if near_a else (frame_b, frame_a)
     beta = alpha if near_a else 1.0 - alpha
-    out = base.copy()
-    scale = np.ones(base.shape[0])
-    pairs = associate_blobs(base, other, gate_px)
+    if base.shape[0] == 0:
+        return base, np.ones(0), 0
+    out = base.tolist()
+    scale = [1.0] * len(out)
+    pairs = associate_blobs(base, other, gate_px) if other.shape[0] else []
     s = math.sqrt((1.0 - beta) ** 2 + beta ** 2)
+    lo = other.tolist()
     for i, j in pairs:
-        out[i, :2] = base[i, :2] + beta * (other[j, :2] - base[i, :2])
+        row, o = out[i], lo[j]
+        row[0] += beta * (o[0] - row[0])
+        row[1] += beta * (o[1] - row[1])
         scale[i] = s
-    return out, scale, base.shape[0] - len(pairs)
+    return np.array(out), np.array(scale), len(out) - len(pairs)
 
 
 @dataclass
@@ -390,7 +392,7 @@ class FrameSynchroniser:
 
     # ------------------------------------------------------------------ input
     def _clean_blobs(self, blobs: np.ndarray) -> np.ndarray | None:
-        arr = np.asarray(blobs, dtype=float)
+        arr = np.array(blobs, dtype=float)  # a copy: the caller may reuse its buffer
         if arr.size == 0:
             return EMPTY_BLOBS
         if arr.ndim != 2 or arr.shape[1] != 3:
@@ -399,14 +401,17 @@ class FrameSynchroniser:
         if arr.shape[0] > self.max_blobs:
             self.counters['too_many_blobs'] += 1
             return None
-        ok = (np.isfinite(arr).all(axis=1) & (arr[:, 0] >= 0.0) & (arr[:, 0] <= self.width)
-              & (arr[:, 1] >= 0.0) & (arr[:, 1] <= self.height) & (arr[:, 2] >= 0.0)
-              & (arr[:, 2] <= self.max_size))
-        bad = int(arr.shape[0] - np.count_nonzero(ok))
-        if bad:
-            self.counters['invalid_blobs'] += bad
-            arr = arr[ok]
-        return arr
+        lo = arr.min(axis=0).tolist()
+        hi = arr.max(axis=0).tolist()
+        if (lo[0] >= 0.0 and lo[1] >= 0.0 and lo[2] >= 0.0 and hi[0] <= self.width
+                and hi[1] <= self.height and hi[2] <= self.max_size):
+            return arr  # all finite (NaN would fail the comparisons) and in range
+        with np.errstate(invalid='ignore'):
+            ok = (np.isfinite(arr).all(axis=1) & (arr[:, 0] >= 0.0) & (arr[:, 0] <= self.width)
+                  & (arr[:, 1] >= 0.0) & (arr[:, 1] <= self.height) & (arr[:, 2] >= 0.0)
+                  & (arr[:, 2] <= self.max_size))
+        self.counters['invalid_blobs'] += int(arr.shape[0] - np.count_nonzero(ok))
+        return arr[ok]
 
     def push(self, camera_id: int, stamp: float, blobs: np.ndarray,
              receive_time: float | None = None) -> list[FrameSet]:

@@ -27,7 +27,12 @@ import numpy as np
 from lsvls_core.markers import pose_from_markers, pose_jacobian
 from lsvls_core.rig import Site
 from triangulation.correspondence import find_clusters, label_markers
-from triangulation.geometry import fundamental_matrix, refine_points
+from triangulation.geometry import (
+    dlt_triangulate,
+    fundamental_matrix,
+    project_batch,
+    refine_points,
+)
 from triangulation.sync import FrameSet
 
 #: Default pixel noise, px: 0.5 px Gaussian plus integer rounding (1/12 px^2).
@@ -77,12 +82,18 @@ class Triangulator:
     z_range : (min, max) world z (m) where markers can be
     max_blobs : blobs per camera beyond this make the camera's observation invalid
     refine_iterations : Gauss-Newton iterations
+    track_gate_px : correspondences of a set are first taken from the markers of
+        the previous set (predicted at constant velocity) when every blob lies
+        within this many pixels of its prediction; 0 disables tracking, and the
+        full search (``triangulation.correspondence``) is the fallback
+    track_max_gap : longest time (s) between two sets for tracking
     """
 
     def __init__(self, site: Site, pixel_sigma: float = DEFAULT_PIXEL_SIGMA, *,
                  epipolar_gate_px: float = 4.0, reprojection_gate_px: float = 4.0,
                  geometry_tolerance_m: float = 0.03, z_range: tuple[float, float] = (-1.0, 3.0),
-                 max_blobs: int = 4, refine_iterations: int = 1) -> None:
+                 max_blobs: int = 4, refine_iterations: int = 1, track_gate_px: float = 8.0,
+                 track_max_gap: float = 0.05) -> None:
         if not pixel_sigma > 0:
             raise ValueError('pixel_sigma must be positive')
         self.site = site
@@ -93,6 +104,11 @@ class Triangulator:
         self.z_range = (float(z_range[0]), float(z_range[1]))
         self.max_blobs = max_blobs
         self.refine_iterations = refine_iterations
+        self.track_gate_px = track_gate_px
+        self.track_max_gap = track_max_gap
+        self._track: tuple[float, np.ndarray] | None = None
+        self._last: tuple[float, np.ndarray] | None = None
+        self._previous: tuple[float, np.ndarray] | None = None
         self._index = {cid: k for k, cid in enumerate(site.camera_ids)}
         self._P = np.array([c.projection_matrix for c in site.cameras])
         self._size = np.array([[c.width, c.height] for c in site.cameras], dtype=float)
@@ -105,6 +121,7 @@ class Triangulator:
         self._F = F
         d = site.markers.pairwise_distances
         self.expected = (d[(0, 1)], d[(0, 2)], d[(1, 2)])
+        self._expected_arr = np.array(self.expected)
         self.counters: Counter[str] = Counter()
         self.last_reason = ''
 
@@ -181,22 +198,33 @@ class Triangulator:
                 ids = [ids[c] for c in keep]
                 counts = [counts[c] for c in keep]
         P = self._P[sel]
-        clusters = find_clusters(P, self._F[sel][:, sel], uv, tuple(counts),
-                                 epipolar_gate_px=self.epipolar_gate_px,
-                                 reprojection_gate_px=self.reprojection_gate_px,
-                                 z_range=self.z_range, weights=1.0 / (sc * sc))
-        if clusters.points.shape[0] < 3:
-            return self._reject('fewer_than_3_markers')
-        labelling = label_markers(clusters, self.expected, self.geometry_tolerance_m)
-        if labelling is None:
-            return self._reject('geometry_mismatch')
-        order = labelling.clusters
-        sig = clusters.signature[order]  # (3, N)
-        uv_c = clusters.uv[order]
-        wts = clusters.weights[order]
+        kmax = max(counts)
+        offsets = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+        weights = 1.0 / (sc * sc)
+        chosen = None
+        if self.track_gate_px > 0 and self._track is not None:
+            chosen = self._from_track(stamp, P, uv, weights, counts, offsets, kmax)
+            counters['tracked' if chosen is not None else 'track_lost'] += 1
+        if chosen is None:
+            counters['searched'] += 1
+            clusters = find_clusters(P, self._F[sel][:, sel], uv, tuple(counts),
+                                     epipolar_gate_px=self.epipolar_gate_px,
+                                     reprojection_gate_px=self.reprojection_gate_px,
+                                     z_range=self.z_range, weights=weights)
+            if clusters.points.shape[0] < 3:
+                self._track = None
+                return self._reject('fewer_than_3_markers')
+            labelling = label_markers(clusters, self.expected, self.geometry_tolerance_m)
+            if labelling is None:
+                self._track = None
+                return self._reject('geometry_mismatch')
+            order = labelling.clusters
+            chosen = (clusters.signature[order], clusters.uv[order], clusters.weights[order],
+                      clusters.points[order], labelling.geometry_error)
+        sig, uv_c, wts, X0, geometry_error = chosen
         mask = sig >= 0
-        X, jtj, res = refine_points(P, uv_c, mask, clusters.points[order],
-                                    iterations=self.refine_iterations, weights=wts)
+        X, jtj, res = refine_points(P, uv_c, mask, X0, iterations=self.refine_iterations,
+                                    weights=wts)
         rejected = 0
         # reprojection gate: drop the worst view while it is out of the gate
         for _ in range(len(sel)):
@@ -218,6 +246,7 @@ class Triangulator:
             X, jtj, res = refine_points(P, uv_c, mask, X, iterations=self.refine_iterations,
                                         weights=wts)
         counters['views_rejected'] += rejected
+        self._track = None
         try:
             cov = np.linalg.inv(jtj) * (self.pixel_sigma * self.pixel_sigma)
         except np.linalg.LinAlgError:
@@ -226,18 +255,76 @@ class Triangulator:
             return self._reject('degenerate_geometry')
         pose = pose_from_markers(X)
         J = pose_jacobian(X)
-        pose_cov = (J[:, 0:3] @ cov[0] @ J[:, 0:3].T + J[:, 3:6] @ cov[1] @ J[:, 3:6].T
-                    + J[:, 6:9] @ cov[2] @ J[:, 6:9].T)
-        sq = (res * res).sum(axis=2)  # (3, N)
+        Jm = J.reshape(4, 3, 3)  # (pose row, marker, xyz); markers are independent
+        pose_cov = np.einsum('amk,mkl,bml->ab', Jm, cov, Jm)
         used = mask.sum(axis=0)
-        rms = np.sqrt(sq.sum(axis=0) / np.maximum(used, 1))
-        residuals = {ids[c]: float(rms[c]) for c in range(len(ids)) if used[c]}
-        views = tuple({ids[c]: int(sig[m, c]) for c in range(len(ids)) if mask[m, c]}
-                      for m in range(3))
+        rms = np.sqrt((res * res).sum(axis=(0, 2)) / np.maximum(used, 1)).tolist()
+        used_l = used.tolist()
+        residuals = {cid: rms[c] for c, cid in enumerate(ids) if used_l[c]}
+        sig_l = sig.tolist()
+        views = tuple({cid: row[c] for c, cid in enumerate(ids) if row[c] >= 0}
+                      for row in sig_l)
         counters['solved'] += 1
         self.last_reason = ''
+        self._previous = (self._last if self._last is not None else None)
+        self._last = (float(stamp), X)
+        self._track = self._last
         return TriangulationResult(stamp=float(stamp), markers=X, marker_covariances=cov,
                                    pose=pose, pose_covariance=pose_cov,
                                    camera_counts=mask.sum(axis=1), residuals=residuals,
-                                   rejected_views=rejected,
-                                   geometry_error=labelling.geometry_error, views=views)
+                                   rejected_views=rejected, geometry_error=geometry_error,
+                                   views=views)
+
+    def reset_track(self) -> None:
+        """Forget the markers of the previous set (the next set is searched from scratch)."""
+        self._track = self._last = self._previous = None
+
+    def _from_track(self, stamp: float, P: np.ndarray, uv: np.ndarray, weights: np.ndarray,
+                    counts: list[int], offsets: np.ndarray, kmax: int):
+        """Correspondences from the markers of the previous set, or None.
+
+        The previous markers, moved at the velocity of the last two sets, are
+        projected into every camera; each takes the nearest blob within
+        ``track_gate_px``. Accepted when no blob is shared, every marker has two
+        views and the DLT markers match the layout with p1 still on the left.
+        """
+        last_t, last_x = self._track
+        dt = stamp - last_t
+        if not 0.0 < dt <= self.track_max_gap:
+            return None
+        pred = last_x
+        if self._previous is not None:
+            prev_t, prev_x = self._previous
+            span = last_t - prev_t
+            if 0.0 < span <= self.track_max_gap:
+                pred = last_x + (last_x - prev_x) * (dt / span)
+        n = P.shape[0]
+        proj, w = project_batch(P, pred)  # (3, N, 2)
+        blobs = np.full((n, kmax, 2), 1e9)
+        cam = np.repeat(np.arange(n), counts)
+        blobs[cam, np.arange(uv.shape[0]) - offsets[cam]] = uv
+        dist = np.hypot(proj[:, :, None, 0] - blobs[None, :, :, 0],
+                        proj[:, :, None, 1] - blobs[None, :, :, 1])  # (3, N, Kmax)
+        best = dist.argmin(axis=2)
+        ok = (dist.min(axis=2) <= self.track_gate_px) & (w > 0)
+        if (ok.sum(axis=1) < 2).any():
+            return None
+        sig = np.where(ok, best, -1)
+        flat = offsets[None, :] + sig
+        used = flat[ok].tolist()
+        if len(set(used)) != len(used):
+            return None
+        flat = np.where(ok, flat, 0)
+        uv_c = np.where(ok[..., None], uv[flat], 0.0)
+        wts = np.where(ok, weights[flat], 0.0)
+        X0 = dlt_triangulate(np.broadcast_to(P, (3,) + P.shape), uv_c, ok)
+        if not np.isfinite(X0).all():
+            return None
+        d = X0[[0, 0, 1]] - X0[[1, 2, 2]]
+        err = float(np.abs(np.sqrt((d * d).sum(axis=1)) - self._expected_arr).max())
+        if err > self.geometry_tolerance_m:
+            return None
+        heading, left = X0[2] - 0.5 * (X0[0] + X0[1]), 0.5 * (X0[0] - X0[1])
+        if heading[0] * left[1] - heading[1] * left[0] <= 0.0:
+            return None
+        return sig, uv_c, wts, X0, err
