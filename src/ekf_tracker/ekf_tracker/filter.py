@@ -179,8 +179,14 @@ class _Measurement:
     kind: str            # 'pose' or 'markers'
     z: np.ndarray        # (4,) or (9,)
     r: np.ndarray        # (4, 4) or (9, 9)
-    pose: np.ndarray     # (4,) pose (x y z theta) for initialisation
-    pose_cov: np.ndarray  # (4, 4)
+
+    def pose_and_cov(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pose (4,) x y z theta and its (4, 4) covariance, for initialisation."""
+        if self.kind == 'pose':
+            return self.z, self.r
+        markers = self.z.reshape(3, 3)
+        jac = pose_jacobian(markers)
+        return pose_from_markers(markers), jac @ self.r @ jac.T
 
 
 @dataclass
@@ -216,6 +222,10 @@ class WinderEkf:
         self._q_step = np.diag(np.asarray(self.config.q_per_step, dtype=float))
         self._zero_q = np.zeros((model.DIM_X, model.DIM_X))
         self._eye = np.eye(model.DIM_X)
+        floor = self.config.min_variance
+        self._floor4, self._floor9 = np.eye(4) * floor, np.eye(9) * floor
+        self._r_pose_fixed = np.diag(self.config.r_pose) + self._floor4
+        self._r_marker_fixed = np.eye(9) * (self.config.r_marker + floor)
         self.counters: Counter[str] = Counter()
         self.nis_sum: Counter[str] = Counter()
         self.nis_count: Counter[str] = Counter()
@@ -358,7 +368,7 @@ class WinderEkf:
         return cov
 
     def _make_pose(self, t: float, pose, cov) -> _Measurement | None:
-        pose = np.asarray(pose, dtype=float).reshape(-1)
+        pose = np.array(pose, dtype=float).reshape(-1)
         if pose.shape != (4,) or not np.isfinite(pose).all() or not math.isfinite(t):
             return None
         checked = self._check_cov(cov, 4)
@@ -367,13 +377,13 @@ class WinderEkf:
         if self.config.use_measurement_covariance:
             if checked is None:
                 return None
-            r = checked + np.eye(4) * self.config.min_variance
+            r = checked + self._floor4
         else:
-            r = np.diag(self.config.r_pose) + np.eye(4) * self.config.min_variance
-        return _Measurement(float(t), 'pose', pose, r, pose, r)
+            r = self._r_pose_fixed
+        return _Measurement(float(t), 'pose', pose, r)
 
     def _make_markers(self, t: float, markers, covs) -> _Measurement | None:
-        markers = np.asarray(markers, dtype=float)
+        markers = np.array(markers, dtype=float)
         if markers.shape != (3, 3) or not np.isfinite(markers).all() or not math.isfinite(t):
             return None
         r = np.zeros((9, 9))
@@ -389,16 +399,14 @@ class WinderEkf:
         if self.config.use_measurement_covariance:
             if covs is None:
                 return None
+            r += self._floor9
         else:
-            r = np.eye(9) * self.config.r_marker
-        r = r + np.eye(9) * self.config.min_variance
+            r = self._r_marker_fixed
         # a degenerate layout (p3 on P) cannot give a heading
         centre = 0.5 * (markers[0] + markers[1])
         if math.hypot(markers[2, 0] - centre[0], markers[2, 1] - centre[1]) < 1e-3:
             return None
-        pose = pose_from_markers(markers)
-        jac = pose_jacobian(markers)
-        return _Measurement(float(t), 'markers', markers.reshape(-1), r, pose, jac @ r @ jac.T)
+        return _Measurement(float(t), 'markers', markers.reshape(-1), r)
 
     def _snapshot(self) -> _Snapshot:
         return _Snapshot(self._t, self._x.copy(), self._p.copy(), self._last_accept_t,
@@ -446,13 +454,14 @@ class WinderEkf:
             return 'init_pending'
         cfg = self.config
         dt = meas.t - first.t
-        d = meas.pose - first.pose
+        pose2, c2 = meas.pose_and_cov()
+        pose1, c1 = first.pose_and_cov()
+        d = pose2 - pose1
         d[3] = model.wrap_pi(float(d[3]))
         x = np.zeros(model.DIM_X)
-        x[model.POS] = meas.pose
+        x[model.POS] = pose2
         x[model.VEL] = d / dt
         p = np.zeros((model.DIM_X, model.DIM_X))
-        c2, c1 = meas.pose_cov, first.pose_cov
         p[model.POS, model.POS] = c2
         p[model.POS, model.VEL] = c2 / dt
         p[model.VEL, model.POS] = c2 / dt
