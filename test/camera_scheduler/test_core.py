@@ -2,6 +2,9 @@
 
 import math
 
+import numpy as np
+import pytest
+
 from camera_scheduler.core import (
     Action,
     CameraScheduler,
@@ -12,8 +15,6 @@ from camera_scheduler.prediction import WinderEstimate
 from camera_scheduler.simulation import compute_metrics, on_intervals, recovery_time, simulate
 from lsvls_core.rig import load_site
 from lsvls_ros.site import default_rig_file
-import numpy as np
-import pytest
 
 WAKE = 0.3          # simulated wake-up delay, s
 N_FRAMES = 10       # SchedulerConfig.fail_frames default

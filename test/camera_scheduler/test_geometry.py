@@ -2,16 +2,17 @@
 
 import math
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+
 from camera_scheduler.prediction import predict, predict_trajectory, WinderEstimate
 from camera_scheduler.sector import derive_sector_table
 from camera_scheduler.visibility import blobs_match, FootprintModel
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from lsvls_core.rig import load_site
 from lsvls_core.rig_design import design_ring_rig
 from lsvls_ros.site import default_rig_file
-import numpy as np
-import pytest
 
 
 @pytest.fixture(scope='module')
@@ -140,3 +141,12 @@ def test_sector_table_follows_the_rig(site, table):
     width_low = {cid: sum((b - a) % (2 * math.pi) for a, b in iv)
                  for cid, iv in other.intervals.items()}
     assert all(width_low[c] < width[c] for c in width)
+
+
+def test_fast_route_coverage_equals_the_shared_one(site):
+    from camera_scheduler.sector import fast_route_coverage
+    from lsvls_core.rig_design import route_coverage
+    ref = route_coverage(site, samples=900)
+    fast = fast_route_coverage(site, samples=900)
+    assert np.array_equal(ref.seeing, fast.seeing)
+    assert ref.camera_ids == fast.camera_ids

@@ -202,6 +202,7 @@ class CameraScheduler:
         self.stats = SchedulerStats()
         self.estimate: WinderEstimate | None = None
         self._initial = False
+        self._lost = True
         self.last_reason = 'start'
         self.sector_table: SectorTable | None = None
         if self.config.policy == 'sector':
@@ -389,6 +390,13 @@ class CameraScheduler:
             lost_reason = (f'lost: position sigma {est.position_sigma:.2f} m > '
                            f'{cfg.lost_sigma_m:.2f} m, all cameras awake')
 
+        if lost_reason is None and self._lost:
+            # leaving init/lost: cameras woken then that never delivered get a fresh
+            # wake-up deadline (their drivers may have started late)
+            for cam in self._cams.values():
+                if cam.enabled and cam.first_frame_t is None:
+                    cam.t_on = t
+        self._lost = lost_reason is not None
         if lost_reason is not None:
             for cid, cam in self._cams.items():
                 cam.expect_start = None

@@ -3,7 +3,8 @@
 theta is the azimuth of P about the route centre (the angle between the world x
 axis and OP, paper Fig. 3b), radians in [0, 2 pi). The table is a sorted list
 of sectors [theta_k, theta_{k+1}); each lists the cameras that "work" while P is
-in it. It is built from ``lsvls_core.rig_design.route_coverage``: a camera
+in it. It is built from the route coverage (``lsvls_core.rig_design.route_coverage``,
+computed here vectorised by ``fast_route_coverage`` with the same result): a camera
 works over the route azimuths at which it sees all three markers at least
 ``margin_px`` inside its image (the on-intervals of one lap converted to
 azimuth with phi = start_azimuth + 2 pi t / lap_period). Sector boundaries are
@@ -19,8 +20,9 @@ import math
 
 import numpy as np
 
+from camera_scheduler.visibility import FootprintModel
 from lsvls_core.rig import Site
-from lsvls_core.rig_design import route_coverage
+from lsvls_core.rig_design import Coverage
 
 TWO_PI = 2.0 * math.pi
 
@@ -86,6 +88,22 @@ def _contains(interval: tuple[float, float], theta: float) -> bool:
     return theta >= a or theta < b
 
 
+def fast_route_coverage(site: Site, *, samples: int = 3588, margin_px: float = 10.0
+                        ) -> Coverage:
+    """Same result as ``lsvls_core.rig_design.route_coverage``, vectorised (~100x faster).
+
+    A camera sees the winder at a sample when all three markers are >= ``margin_px``
+    inside its image (``FootprintModel.clearance``, equal to ``PinholeCamera.sees``).
+    """
+    route = site.route
+    times = np.linspace(0.0, route.lap_period, samples, endpoint=False)
+    poses = np.array([route.state_at(t)[:4] for t in times])
+    model = FootprintModel(site)
+    seeing = np.concatenate([model.clearance(chunk) >= margin_px
+                             for chunk in np.array_split(poses, max(samples // 512, 1))])
+    return Coverage(times=times, seeing=seeing, camera_ids=site.camera_ids)
+
+
 def derive_sector_table(site: Site, *, margin_px: float = 10.0, samples: int = 3588
                         ) -> SectorTable:
     """Build the theta-sector table of ``site`` (see module doc).
@@ -93,7 +111,7 @@ def derive_sector_table(site: Site, *, margin_px: float = 10.0, samples: int = 3
     ``samples`` per lap sets the resolution: 2 pi / samples rad (0.1 deg for 3588).
     """
     route = site.route
-    cov = route_coverage(site, samples=samples, margin_px=margin_px)
+    cov = fast_route_coverage(site, samples=samples, margin_px=margin_px)
     intervals = {cid: tuple(_azimuth_intervals(cov.on_intervals(cid), route.lap_period,
                                                route.start_azimuth))
                  for cid in site.camera_ids}
