@@ -23,6 +23,12 @@ triangulator:
     max_blobs: 4
     # Gauss-Newton iterations after the linear DLT
     refine_iterations: 1
+    # correspondences are taken from the previous set's markers (constant-velocity
+    # prediction) when every blob lies within this many px of its prediction and the
+    # layout still matches; otherwise the full epipolar search runs. 0 = always search.
+    track_gate_px: 8.0
+    # longest time (s) between two sets for tracking
+    track_max_gap: 0.05
     # variance written for roll and pitch (not observed), rad^2
     roll_pitch_variance: 1000000.0
     # sets stamped more than this (s) ahead of the node clock are dropped

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Accuracy and speed of LSVLS triangulation against cv2.triangulatePoints and aniposelib.
+r"""Accuracy and speed of LSVLS triangulation against cv2.triangulatePoints and aniposelib.
 
 Runs in a SEPARATE venv (aniposelib pulls opencv-contrib-python and jax, which must not
 enter the runtime venv)::
@@ -23,9 +23,10 @@ import argparse
 import time
 
 import cv2
-from lsvls_core.rig import load_site
 import numpy as np
 from synth import simulate, truth_markers
+
+from lsvls_core.rig import load_site
 from triangulation.geometry import dlt_triangulate, refine_points
 from triangulation.sync import FrameSynchroniser
 from triangulation.triangulate import Triangulator
@@ -153,7 +154,7 @@ def main() -> None:
           f'{uv.shape[1]} cameras; errors against ground truth')
     print(f'{"method":64s} {"RMSE mm":>8s} {"us/point":>9s} {"err/ours":>8s} '
           f'{"time/ours":>9s}')
-    for k, (name, err, t) in enumerate(rows):
+    for name, err, t in rows:
         ref_e, ref_tt = (ref2_err, ref2_t) if 'cameras 1+2' in name else (ref_err, ref_t)
         print(f'{name:64s} {err * 1e3:8.3f} {t * 1e6:9.2f} {err / ref_e:8.3f} '
               f'{t / ref_tt:9.2f}')

@@ -111,41 +111,38 @@ def reprojection_jacobian(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def refine_points(P: np.ndarray, uv: np.ndarray, mask: np.ndarray, X0: np.ndarray, *,
-                  iterations: int = 2, weights: np.ndarray | None = None
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  iterations: int = 1, weights: np.ndarray | None = None,
+                  max_step_m: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Gauss-Newton minimisation of the (weighted) reprojection error, batched over B points.
 
     ``P`` (B, V, 3, 4) or (V, 3, 4); ``weights`` (B, V) inverse variance scale of
     each view (1 = nominal pixel noise), default 1. Returns (X (B, 3) m,
-    J^T W J (B, 3, 3) in px^-2 m^-2 units of the nominal noise at X, residuals
-    (B, V, 2) px, zero for masked views). A point whose cost would grow keeps X0.
-    From a DLT start two iterations reach the minimum to well below a micrometre.
+    J^T W J (B, 3, 3) in px^-2 m^-2 units of the nominal noise, residuals
+    (B, V, 2) px, zero for masked views).
+
+    J^T W J and the residuals come from the last linearisation (the residuals
+    moved by the last step, r - J dx): from a DLT start the step is a fraction of
+    a millimetre, so they equal the values at X to far better than the pixel
+    noise, and one iteration reaches the minimum to well below a micrometre.
+    A step longer than ``max_step_m`` (a bad start) is not taken.
     """
     X = np.array(X0, dtype=float)
     wts = mask.astype(float) if weights is None else np.where(mask, weights, 0.0)
-    for it in range(iterations):
-        proj, _, J = reprojection_jacobian(P, X)
-        r = (uv - proj) * mask[..., None]
-        JW = J * wts[..., None, None]
-        JtJ = np.einsum('bvki,bvkj->bij', JW, J)
-        Jtr = np.einsum('bvki,bvk->bi', JW, r)
-        X = X + np.linalg.solve(JtJ, Jtr[..., None])[..., 0]
-        if it == 0:
-            cost0 = np.einsum('bvk,bvk,bv->b', r, r, wts)
-            X_start = X0
+    mcol = mask[..., None]
     proj, _, J = reprojection_jacobian(P, X)
-    r = (uv - proj) * mask[..., None]
+    r = np.where(mcol, uv - proj, 0.0)
     JW = J * wts[..., None, None]
     JtJ = np.einsum('bvki,bvkj->bij', JW, J)
-    if iterations:
-        cost = np.einsum('bvk,bvk,bv->b', r, r, wts)
-        worse = ~(cost <= cost0 * (1.0 + 1e-9) + 1e-12)
-        if worse.any():
-            X[worse] = X_start[worse]
+    for it in range(iterations):
+        if it:
             proj, _, J = reprojection_jacobian(P, X)
-            r = (uv - proj) * mask[..., None]
+            r = np.where(mcol, uv - proj, 0.0)
             JW = J * wts[..., None, None]
             JtJ = np.einsum('bvki,bvkj->bij', JW, J)
+        dx = np.linalg.solve(JtJ, np.einsum('bvki,bvk->bi', JW, r)[..., None])[..., 0]
+        dx[(np.abs(dx) > max_step_m).any(axis=1)] = 0.0
+        X += dx
+        r = r - np.einsum('bvki,bi->bvk', J, dx) * mcol
     return X, JtJ, r
 
 

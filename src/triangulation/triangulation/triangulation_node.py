@@ -43,6 +43,11 @@ SPECS = (
     ParamSpec('max_blobs', 4, 'a camera with more blobs in a set is ignored for that set', '-',
               1, 64),
     ParamSpec('refine_iterations', 1, 'Gauss-Newton iterations after the DLT', '-', 0, 50),
+    ParamSpec('track_gate_px', 8.0, 'take correspondences from the previous set when every '
+              'blob is this close to its predicted marker (0 = always search)', 'px', 0.0,
+              100.0),
+    ParamSpec('track_max_gap', 0.05, 'longest time between two sets for tracking', 's', 0.0,
+              10.0),
     ParamSpec('roll_pitch_variance', 1e6, 'variance written for the unobserved roll and pitch',
               'rad^2', 0.0, 1e12),
     ParamSpec('max_future', 0.5, 'sets stamped further ahead of the node clock are dropped',
@@ -74,7 +79,9 @@ class TriangulatorNode(Node):
                                 reprojection_gate_px=p['reprojection_gate_px'],
                                 geometry_tolerance_m=p['geometry_tolerance_m'],
                                 z_range=(p['z_min'], p['z_max']), max_blobs=p['max_blobs'],
-                                refine_iterations=p['refine_iterations'])
+                                refine_iterations=p['refine_iterations'],
+                                track_gate_px=p['track_gate_px'],
+                                track_max_gap=p['track_max_gap'])
         self.diag = DiagnosticsReporter(self, 'triangulation')
         self.diag.counters = self.tri.counters
         self._last_stamp = -float('inf')
