@@ -48,6 +48,8 @@ camera_scheduler:
     fail_frames: 10
     # [s, range [0.0, 3600.0]] a failed camera may be woken again after
     retry_after_s: 5.0
+    # [s, range [0.0, 60.0]] a woken camera without any frame this long is failed
+    wake_timeout_s: 1.0
     # [s, range [0.001, 10.0]] a camera delivers while its last good frame is younger
     good_frame_timeout_s: 0.1
     # [px, range [0.0, 1024.0]] blob-to-predicted-marker gate (plus k_sigma sigma)

@@ -15,12 +15,15 @@ arrived within ``good_frame_timeout_s``) and ``FAILED`` (switched off until
 
 Policies (``SchedulerConfig.policy``) only differ in the visibility oracle:
 
-* ``footprint``: project the three markers of the predicted pose, inflated by
-  ``k_sigma`` standard deviations of their projection, into every camera
-  (``visibility.FootprintModel``). A camera *enters* when the inflated clearance
-  is >= ``wake_margin_px`` at some time within its wake-up horizon (the wake-up
-  time of that camera + ``horizon_margin_s``), *stays* while the inflated
-  clearance now is >= ``sleep_margin_px`` (< ``wake_margin_px``: hysteresis).
+* ``footprint``: project the three markers of the predicted pose into every camera
+  (``visibility.FootprintModel``) with ``k_sigma`` standard deviations of their
+  projection. A camera *enters* when the markers, within ``k_sigma`` sigma, can be
+  ``wake_margin_px`` inside its image (the *may* clearance) at some time within its
+  wake-up horizon (the wake-up time of that camera + ``horizon_margin_s``); it
+  *stays* while the *may* clearance now is >= ``sleep_margin_px`` (<
+  ``wake_margin_px``: hysteresis). Failure checks and replacements use the *must*
+  clearance (all markers inside even ``k_sigma`` sigma off), so a camera is only
+  blamed, or relied on, when it certainly sees the markers.
 * ``sector``: the paper's theta-sector table (``sector.derive_sector_table``):
   enters when a predicted azimuth within the horizon is in one of its sectors,
   stays while the azimuth now is within ``sector_hysteresis_deg`` of them.
