@@ -23,17 +23,20 @@ class Run:
     solved: int
     sync: FrameSynchroniser
     tri: Triangulator
+    stamps: np.ndarray | None = None    # (S,) epochs of the solved sets
+    cameras_per_set: np.ndarray | None = None  # (S,) cameras used per solved set
 
 
 def run(site, start, stop, camera_ids, seed, *, compensate=True, speed_scale=1.0,
-        pixel_sigma=0.5, quantise=True, warmup=0.5, tri_kwargs=None, **sim):
+        pixel_sigma=0.5, quantise=True, warmup=0.5, tri_kwargs=None, collect_stamps=False,
+        **sim):
     rng = np.random.default_rng(seed)
     frames = simulate(site, start, stop, camera_ids, rng, pixel_sigma=pixel_sigma,
                       quantise=quantise, speed_scale=speed_scale, **sim)
     sync = FrameSynchroniser(site.camera_ids, compensate=compensate)
     tri = Triangulator(site, **(tri_kwargs or {}))
     capture = {(f.camera_id, f.stamp): f.capture for f in frames}
-    me, md, pe, pd, te, tr = [], [], [], [], [], []
+    me, md, pe, pd, te, tr, st, cps = [], [], [], [], [], [], [], []
     sets = 0
     for f in frames:
         for fs in sync.push(f.camera_id, f.stamp, f.blobs):
@@ -50,6 +53,8 @@ def run(site, start, stop, camera_ids, seed, *, compensate=True, speed_scale=1.0
                 continue
             e = r.markers - truth_markers(site, fs.epoch, speed_scale)
             me.append(e)
+            st.append(fs.epoch)
+            cps.append(len(r.residuals))
             tr.append(np.trace(r.marker_covariances, axis1=1, axis2=2))
             md.append([e[m] @ np.linalg.solve(r.marker_covariances[m], e[m]) for m in range(3)])
             p = r.pose - truth_pose(site, fs.epoch, speed_scale)
@@ -57,7 +62,9 @@ def run(site, start, stop, camera_ids, seed, *, compensate=True, speed_scale=1.0
             pe.append(p)
             pd.append(p @ np.linalg.solve(r.pose_covariance, p))
     return Run(np.array(me), np.array(md), np.array(pe), np.array(pd), np.array(te),
-               np.array(tr), sets, len(me), sync, tri)
+               np.array(tr), sets, len(me), sync, tri,
+               np.array(st) if collect_stamps else None,
+               np.array(cps, dtype=int) if collect_stamps else None)
 
 
 def rmse(err: np.ndarray) -> float:

@@ -84,14 +84,19 @@ def observe(site: Site, camera_id: int, markers: np.ndarray, rng: np.random.Gene
 def simulate(site: Site, start: float, stop: float, camera_ids, rng: np.random.Generator, *,
              clocks: dict[int, ClockModel] | None = None, pixel_sigma: float = 0.5,
              quantise: bool = True, drop_prob: float = 0.0, speed_scale: float = 1.0,
-             ghost_prob: float = 0.0) -> list[Frame]:
-    """Frames of ``camera_ids`` captured in [start, stop], in stamp (arrival) order."""
+             ghost_prob: float = 0.0, awake=None) -> list[Frame]:
+    """Frames of ``camera_ids`` captured in [start, stop], in stamp (arrival) order.
+
+    ``awake(camera_id, t) -> bool`` (optional) says whether a camera streams at t.
+    """
     clocks = clocks or make_clocks(camera_ids, rng)
     frames = []
     for cid in camera_ids:
         clock = clocks[cid]
         for t in clock.capture_times(start, stop):
             if drop_prob and rng.uniform() < drop_prob:
+                continue
+            if awake is not None and not awake(cid, t):
                 continue
             blobs = observe(site, cid, truth_markers(site, t, speed_scale), rng, pixel_sigma,
                             quantise)

@@ -28,7 +28,6 @@ from lsvls_core.markers import pose_from_markers, pose_jacobian
 from lsvls_core.rig import Site
 from triangulation.correspondence import find_clusters, label_markers
 from triangulation.geometry import (
-    dlt_triangulate,
     fundamental_matrix,
     project_batch,
     refine_points,
@@ -201,11 +200,19 @@ class Triangulator:
         kmax = max(counts)
         offsets = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
         weights = 1.0 / (sc * sc)
-        chosen = None
+        X = None
         if self.track_gate_px > 0 and self._track is not None:
-            chosen = self._from_track(stamp, P, uv, weights, counts, offsets, kmax)
-            counters['tracked' if chosen is not None else 'track_lost'] += 1
-        if chosen is None:
+            tracked = self._from_track(stamp, P, uv, weights, counts, offsets, kmax)
+            if tracked is not None:
+                sig, uv_c, wts, pred = tracked
+                mask = sig >= 0
+                X, jtj, res = refine_points(P, uv_c, mask, pred,
+                                            iterations=self.refine_iterations, weights=wts)
+                geometry_error = self._check_layout(X)
+                if geometry_error is None:
+                    X = None
+            counters['tracked' if X is not None else 'track_lost'] += 1
+        if X is None:
             counters['searched'] += 1
             clusters = find_clusters(P, self._F[sel][:, sel], uv, tuple(counts),
                                      epipolar_gate_px=self.epipolar_gate_px,
@@ -219,12 +226,12 @@ class Triangulator:
                 self._track = None
                 return self._reject('geometry_mismatch')
             order = labelling.clusters
-            chosen = (clusters.signature[order], clusters.uv[order], clusters.weights[order],
-                      clusters.points[order], labelling.geometry_error)
-        sig, uv_c, wts, X0, geometry_error = chosen
-        mask = sig >= 0
-        X, jtj, res = refine_points(P, uv_c, mask, X0, iterations=self.refine_iterations,
-                                    weights=wts)
+            sig, uv_c, wts = (clusters.signature[order], clusters.uv[order],
+                              clusters.weights[order])
+            geometry_error = labelling.geometry_error
+            mask = sig >= 0
+            X, jtj, res = refine_points(P, uv_c, mask, clusters.points[order],
+                                        iterations=self.refine_iterations, weights=wts)
         rejected = 0
         # reprojection gate: drop the worst view while it is out of the gate
         for _ in range(len(sel)):
@@ -285,8 +292,10 @@ class Triangulator:
 
         The previous markers, moved at the velocity of the last two sets, are
         projected into every camera; each takes the nearest blob within
-        ``track_gate_px``. Accepted when no blob is shared, every marker has two
-        views and the DLT markers match the layout with p1 still on the left.
+        ``track_gate_px``. Accepted when no blob is shared and every marker has two
+        views; the caller refines from the prediction (one Gauss-Newton step from a
+        sub-millimetre start) and accepts the result when the refined markers match
+        the layout with p1 still on the left (else the full search runs).
         """
         last_t, last_x = self._track
         dt = stamp - last_t
@@ -317,14 +326,17 @@ class Triangulator:
         flat = np.where(ok, flat, 0)
         uv_c = np.where(ok[..., None], uv[flat], 0.0)
         wts = np.where(ok, weights[flat], 0.0)
-        X0 = dlt_triangulate(np.broadcast_to(P, (3,) + P.shape), uv_c, ok)
-        if not np.isfinite(X0).all():
-            return None
-        d = X0[[0, 0, 1]] - X0[[1, 2, 2]]
+        return sig, uv_c, wts, pred
+
+    def _check_layout(self, X: np.ndarray) -> float | None:
+        """Largest marker-distance mismatch (m) of (3, 3) p1, p2, p3, or None when the
+        layout does not match or p1 is not left of the heading.
+        """
+        d = X[[0, 0, 1]] - X[[1, 2, 2]]
         err = float(np.abs(np.sqrt((d * d).sum(axis=1)) - self._expected_arr).max())
-        if err > self.geometry_tolerance_m:
+        if not err <= self.geometry_tolerance_m:
             return None
-        heading, left = X0[2] - 0.5 * (X0[0] + X0[1]), 0.5 * (X0[0] - X0[1])
+        heading, left = X[2] - 0.5 * (X[0] + X[1]), 0.5 * (X[0] - X[1])
         if heading[0] * left[1] - heading[1] * left[0] <= 0.0:
             return None
-        return sig, uv_c, wts, X0, err
+        return err
