@@ -48,9 +48,10 @@ SPECS = (
     ParamSpec('lookahead_s', 0.5, 'look-ahead of /winder/pose_predicted; 0 = not published',
               's', 0.0, 10.0, read_only=True),
     ParamSpec('publish_timeout_s', 1.0, 'stop publishing this long after the last accepted '
-              'measurement (odometry would be pure extrapolation)', 's', 0.01, 60.0),
+              'measurement (odometry would be pure extrapolation)', 's', 0.01, 60.0,
+              read_only=True),
     ParamSpec('unobserved_variance', 1e6, 'variance written for roll, pitch, wx, wy (not '
-              'estimated: planar winder)', 'rad^2, rad^2/s^2', 0.0, 1e12),
+              'estimated: planar winder)', 'rad^2, rad^2/s^2', 0.0, 1e12, read_only=True),
     ParamSpec('process_model', 'white_snap', 'white_snap: Q from continuous white snap with '
               'snap_density; per_step: Q = diag(q_per_step) once per prediction (paper)',
               choices=('white_snap', 'per_step'), read_only=True),
