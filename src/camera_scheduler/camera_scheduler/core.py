@@ -153,6 +153,7 @@ class _Cam:
     camera_id: int
     enabled: bool = False
     t_on: float = -math.inf
+    wake_t: float = -math.inf
     first_frame_t: float | None = None
     last_frame_t: float = -math.inf
     last_good_t: float = -math.inf
@@ -296,9 +297,8 @@ class CameraScheduler:
         poses, covs = predict_trajectory(self.estimate, np.array([t - self.estimate.t]),
                                          accel_sigma=cfg.accel_sigma,
                                          yaw_accel_sigma=cfg.yaw_accel_sigma)
-        pixels, sigma, _ = self.model.project(poses, covs)
-        i = self.model.index(camera_id)
-        return blobs_match(pixels[0, i], sigma[0, i], blobs, gate_px=cfg.blob_gate_px,
+        pixels, sigma, _ = self.model.project(poses, covs, [self.model.index(camera_id)])
+        return blobs_match(pixels[0, 0], sigma[0, 0], blobs, gate_px=cfg.blob_gate_px,
                            k_sigma=cfg.k_sigma)
 
     # ------------------------------------------------------------------ queries
@@ -398,7 +398,7 @@ class CameraScheduler:
             # wake-up deadline (their drivers may have started late)
             for cam in self._cams.values():
                 if cam.enabled and cam.first_frame_t is None:
-                    cam.t_on = t
+                    cam.wake_t = t
         self._lost = lost_reason is not None
         if lost_reason is not None:
             for cid, cam in self._cams.items():
@@ -433,6 +433,7 @@ class CameraScheduler:
         cam.expect_start = None
         if on:
             cam.t_on = t
+            cam.wake_t = t
             cam.first_frame_t = None
             cam.good_since = None
             cam.activations += 1
@@ -454,12 +455,12 @@ class CameraScheduler:
             i = col[cid]
             if cam.enabled and cam.first_frame_t is None:
                 # still waking: failed only if no frame at all within wake_timeout_s
-                if t - cam.t_on >= max(cfg.wake_timeout_s, self.horizon(cid)):
+                if t - cam.wake_t >= max(cfg.wake_timeout_s, self.horizon(cid)):
                     self._switch(cam, False, t)
                     cam.failed_until = t + cfg.retry_after_s
                     cam.failures += 1
                     self.stats.failures += 1
-                    reasons[cid] = (f'camera_{cid:02d} failed: no frame {t - cam.t_on:.2f} s '
+                    reasons[cid] = (f'camera_{cid:02d} failed: no frame {t - cam.wake_t:.2f} s '
                                     f'after the wake command')
                 continue
             expected = (cam.enabled and t >= cam.t_on + self.horizon(cid)

@@ -41,9 +41,12 @@ class FootprintModel:
         """Column of ``camera_id``; KeyError for an unknown id."""
         return self._index[camera_id]
 
-    def project(self, poses: np.ndarray, covariances: np.ndarray | None = None
+    def project(self, poses: np.ndarray, covariances: np.ndarray | None = None,
+                columns: list[int] | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Project the markers of (S, 4) poses (x, y, z, yaw) into every camera.
+
+        ``columns`` restricts C to those camera columns (``index``), in that order.
 
         Returns
         -------
@@ -52,6 +55,8 @@ class FootprintModel:
         front : (S, C, 3) bool, marker in front of the camera
         """
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        sel = slice(None) if columns is None else list(columns)
+        rot, pos, foc = self._rot[sel], self._pos[sel], self._f[sel]
         yaw = poses[:, 3]
         c, s = np.cos(yaw), np.sin(yaw)
         bx, by, bz = self._body[:, 0], self._body[:, 1], self._body[:, 2]
@@ -59,23 +64,23 @@ class FootprintModel:
         py = poses[:, None, 1] + s[:, None] * bx + c[:, None] * by
         pz = poses[:, None, 2] + bz[None, :]
         world = np.stack([px, py, pz], axis=-1)                         # (S, 3, 3)
-        d = world[:, None, :, :] - self._pos[None, :, None, :]          # (S, C, 3, 3)
-        opt = np.einsum('scmk,ckj->scmj', d, self._rot)                 # (S, C, 3, 3)
+        d = world[:, None, :, :] - pos[None, :, None, :]                # (S, C, 3, 3)
+        opt = np.einsum('scmk,ckj->scmj', d, rot)                       # (S, C, 3, 3)
         depth = opt[..., 2]
         front = depth > 1e-9
         safe = np.where(front, depth, 1.0)
         ratio = opt[..., :2] / safe[..., None]                          # (S, C, 3, 2)
-        pixels = self._f[None, :, None, :] * ratio + self._cen[None, :, None, :]
+        pixels = foc[None, :, None, :] * ratio + self._cen[sel][None, :, None, :]
         pixels = np.where(front[..., None], pixels, np.nan)
         sigma = np.zeros_like(pixels)
         if covariances is not None:
             covariances = np.asarray(covariances, dtype=float).reshape(-1, 3, 3)
             # d(u, v)/d(world point): f / Z * (rot[:, k, j] - ratio_j * rot[:, k, 2])
-            rot_xy = self._rot[:, :, :2]                                # (C, 3, 2) [k, j]
-            rot_z = self._rot[:, :, 2]                                  # (C, 3)
+            rot_xy = rot[:, :, :2]                                      # (C, 3, 2) [k, j]
+            rot_z = rot[:, :, 2]                                        # (C, 3)
             jac_p = (rot_xy[None, :, None, :, :]
                      - ratio[:, :, :, None, :] * rot_z[None, :, None, :, None])  # (S,C,3,k,j)
-            jac_p = jac_p * (self._f[None, :, None, None, :] / safe[..., None, None])
+            jac_p = jac_p * (foc[None, :, None, None, :] / safe[..., None, None])
             # d(world point)/d(x, y, yaw) = [e_x, e_y, dR/dyaw b]
             dyaw = np.stack([-s[:, None] * bx - c[:, None] * by,
                              c[:, None] * bx - s[:, None] * by,
