@@ -226,5 +226,5 @@ def test_tracked_correspondences_equal_the_full_search(site):
     assert tracked.tri.counters['tracked'] >= 0.95 * tracked.solved
     assert searched.tri.counters['tracked'] == 0
     assert tracked.solved == searched.solved
-    # one Gauss-Newton step from the prediction or from the DLT: the same minimum to < 5 um
+    # Gauss-Newton from the prediction or from the DLT: the same minimum to < 5 um
     assert np.allclose(tracked.marker_err, searched.marker_err, atol=5e-6)

@@ -206,8 +206,10 @@ class Triangulator:
             if tracked is not None:
                 sig, uv_c, wts, pred = tracked
                 mask = sig >= 0
+                # the prediction is a few mm off (noisy velocity): one more iteration
+                # than from a DLT start reaches the same minimum
                 X, jtj, res = refine_points(P, uv_c, mask, pred,
-                                            iterations=self.refine_iterations, weights=wts)
+                                            iterations=self.refine_iterations + 1, weights=wts)
                 geometry_error = self._check_layout(X)
                 if geometry_error is None:
                     X = None
@@ -293,8 +295,8 @@ class Triangulator:
         The previous markers, moved at the velocity of the last two sets, are
         projected into every camera; each takes the nearest blob within
         ``track_gate_px``. Accepted when no blob is shared and every marker has two
-        views; the caller refines from the prediction (one Gauss-Newton step from a
-        sub-millimetre start) and accepts the result when the refined markers match
+        views; the caller refines from the prediction (two Gauss-Newton steps from a
+        few-millimetre start) and accepts the result when the refined markers match
         the layout with p1 still on the left (else the full search runs).
         """
         last_t, last_x = self._track
