@@ -101,7 +101,10 @@ def main() -> None:
         X0 = dlt_triangulate(np.broadcast_to(P[:2], (uv2.shape[0], 2, 3, 4)), uv2, m2)
         return refine_points(P[:2], uv2, m2, X0, iterations=1, weights=wts[two][:, :2])[0]
 
-    cv2_x, ours2_x = cv2_batch(), ours_two()
+    def ours_two_linear():
+        return dlt_triangulate(np.broadcast_to(P[:2], (uv2.shape[0], 2, 3, 4)), uv2, m2)
+
+    cv2_x, ours2_x, ours2_lin = cv2_batch(), ours_two(), ours_two_linear()
 
     def cv2_per_set():
         for k in range(0, uv2.shape[0], 3):
@@ -115,6 +118,7 @@ def main() -> None:
     t_full = best_of(lambda: [tri.solve(s) for s, _ in keep], args.repeat)
     t_ours_b = best_of(ours_batch, args.repeat)
     t_ours2 = best_of(ours_two, args.repeat)
+    t_ours2_lin = best_of(ours_two_linear, args.repeat)
     t_cv2 = best_of(cv2_batch, args.repeat)
     t_cv2_set = best_of(cv2_per_set, args.repeat)
     rows.append(('LSVLS Triangulator.solve (corr.+label+DLT+GN), per set call', rms(ours, truth),
@@ -122,6 +126,8 @@ def main() -> None:
     rows.append(('LSVLS DLT+GN, N views, batched', rms(ours_b, truth), t_ours_b / n_pts))
     rows.append(('LSVLS DLT+GN, cameras 1+2, batched', rms(ours2_x, truth[two]),
                  t_ours2 / uv2.shape[0]))
+    rows.append(('LSVLS DLT only (linear), cameras 1+2, batched', rms(ours2_lin, truth[two]),
+                 t_ours2_lin / uv2.shape[0]))
     rows.append(('cv2.triangulatePoints, cameras 1+2, batched', rms(cv2_x, truth[two]),
                  t_cv2 / uv2.shape[0]))
     rows.append(('cv2.triangulatePoints, cameras 1+2, per set call', rms(cv2_x, truth[two]),
