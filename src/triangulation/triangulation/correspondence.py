@@ -74,8 +74,13 @@ _PERMS = np.array(list(itertools.permutations(range(3))), dtype=int)  # (6, 3)
 
 
 @lru_cache(maxsize=256)
-def _layout(counts: tuple[int, ...]) -> tuple[np.ndarray, ...]:
-    """Index arrays of a set with ``counts`` blobs per camera (cached: sets repeat)."""
+def layout_indices(counts: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+    """Index arrays of a set with ``counts`` blobs per camera (cached: sets repeat).
+
+    Returns (camera of each blob, index within its camera, pair rows i, j of blobs
+    of different cameras, their cameras, first blob of each camera, signature key
+    powers).
+    """
     counts_a = np.array(counts, dtype=int)
     cam = np.repeat(np.arange(len(counts)), counts_a)
     offsets = np.concatenate([[0], np.cumsum(counts_a)[:-1]]).astype(int)
@@ -102,7 +107,7 @@ def find_clusters(P: np.ndarray, F: np.ndarray, uv: np.ndarray, counts: tuple[in
     n = len(counts)
     empty = Clusters(np.zeros((0, n), dtype=int), np.zeros((0, 3)), np.zeros((0, n, 2)),
                      np.zeros(0, dtype=int), np.zeros((0, n)))
-    cam, local, i, j, ci, cj, offsets, powers = _layout(tuple(counts))
+    cam, local, i, j, ci, cj, offsets, powers = layout_indices(tuple(counts))
     if i.size == 0:
         return empty
     d = epipolar_distance(F[ci, cj], uv[i], uv[j])

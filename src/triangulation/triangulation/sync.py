@@ -342,6 +342,7 @@ class FrameSynchroniser:
                                              outlier_sigma=outlier_sigma))
             for c in camera_ids}
         self._awake: set[int] = set(self._cams)
+        self._awake_states = list(self._cams.values())
         self._next_epoch: float | None = None
         self._newest = -math.inf
         self.counters: Counter[str] = Counter()
@@ -360,11 +361,13 @@ class FrameSynchroniser:
     def set_awake(self, camera_ids: Iterable[int]) -> None:
         """Declare which cameras are awake (streaming); the others are not waited for."""
         self._awake = {int(c) for c in camera_ids if int(c) in self._cams}
+        self._awake_states = [self._cams[c] for c in sorted(self._awake)]
 
     def set_camera_awake(self, camera_id: int, awake: bool) -> None:
         """Mark one camera awake or asleep."""
         if camera_id in self._cams:
             (self._awake.add if awake else self._awake.discard)(camera_id)
+            self._awake_states = [self._cams[c] for c in sorted(self._awake)]
 
     @property
     def awake(self) -> frozenset[int]:
@@ -494,9 +497,10 @@ class FrameSynchroniser:
             return True
         if self._newest < epoch:
             return False
-        for cid in self._awake:
-            st = self._cams[cid]
-            if st.newest < epoch and st.newest > self._newest - self.max_wait:
+        live_after = self._newest - self.max_wait
+        for st in self._awake_states:
+            newest = st.newest
+            if newest < epoch and newest > live_after:
                 return False  # awake, live, and its frame after the epoch is still due
         return True
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from lsvls_core.markers import pose_from_markers, pose_jacobian
 from lsvls_core.rig import Site
-from triangulation.correspondence import find_clusters, label_markers
+from triangulation.correspondence import find_clusters, label_markers, layout_indices
 from triangulation.geometry import (
     fundamental_matrix,
     project_batch,
@@ -111,6 +111,7 @@ class Triangulator:
         self._index = {cid: k for k, cid in enumerate(site.camera_ids)}
         self._P = np.array([c.projection_matrix for c in site.cameras])
         self._size = np.array([[c.width, c.height] for c in site.cameras], dtype=float)
+        self._min_size = self._size.min(axis=0).tolist()  # fast path of the range check
         n = len(site.cameras)
         F = np.zeros((n, n, 3, 3))
         for a in range(n):
@@ -180,12 +181,18 @@ class Triangulator:
         uv = np.concatenate(arrs)
         sc = np.concatenate(scales)
         counts = [a.shape[0] for a in arrs]
-        cam = np.repeat(np.arange(len(ks)), counts)
         sel = np.array(ks)
-        size = self._size[sel][cam]
-        with np.errstate(invalid='ignore'):
-            ok = ((uv >= 0.0) & (uv <= size)).all(axis=1) & (sc > 0.0) & (sc < 1e3)
-        if not ok.all():
+        lo, hi = uv.min(axis=0).tolist(), uv.max(axis=0).tolist()
+        slo, shi = float(sc.min()), float(sc.max())
+        fine = (lo[0] >= 0.0 and lo[1] >= 0.0
+                and hi[0] <= self._min_size[0] and hi[1] <= self._min_size[1]
+                and slo > 0.0 and shi < 1e3)  # NaN fails every comparison
+        if not fine:
+            cam = np.repeat(np.arange(len(ks)), counts)
+            size = self._size[sel][cam]
+            with np.errstate(invalid='ignore'):
+                ok = ((uv >= 0.0) & (uv <= size)).all(axis=1) & (sc > 0.0) & (sc < 1e3)
+        if not fine and not ok.all():
             counters['invalid_blobs'] += int(ok.size - np.count_nonzero(ok))
             uv, sc, cam = uv[ok], sc[ok], cam[ok]
             counts = np.bincount(cam, minlength=len(ks)).tolist()
@@ -198,7 +205,7 @@ class Triangulator:
                 counts = [counts[c] for c in keep]
         P = self._P[sel]
         kmax = max(counts)
-        offsets = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+        offsets = layout_indices(tuple(counts))[6]
         weights = 1.0 / (sc * sc)
         X = None
         if self.track_gate_px > 0 and self._track is not None:
@@ -312,8 +319,8 @@ class Triangulator:
         n = P.shape[0]
         proj, w = project_batch(P, pred)  # (3, N, 2)
         blobs = np.full((n, kmax, 2), 1e9)
-        cam = np.repeat(np.arange(n), counts)
-        blobs[cam, np.arange(uv.shape[0]) - offsets[cam]] = uv
+        cam, local = layout_indices(tuple(counts))[:2]
+        blobs[cam, local] = uv
         dist = np.hypot(proj[:, :, None, 0] - blobs[None, :, :, 0],
                         proj[:, :, None, 1] - blobs[None, :, :, 1])  # (3, N, Kmax)
         best = dist.argmin(axis=2)
