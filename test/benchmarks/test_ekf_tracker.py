@@ -35,8 +35,8 @@ def stepper(mode, engine, config):
 def test_predict_update_step(benchmark, mode, engine, preset):
     config = EkfConfig.tuned() if preset == 'tuned' else EkfConfig.paper()
     ekf, step = stepper(mode, engine, config)
-    benchmark.pedantic(step, rounds=ROUNDS, iterations=1)
-    assert ekf.counters['applied'] >= 200 + ROUNDS - 10
+    assert benchmark.pedantic(step, rounds=ROUNDS, iterations=1) == 'applied'
+    assert ekf.counters['gated'] <= 2
 
 
 def test_predict_at(benchmark):

@@ -126,3 +126,16 @@ def test_unicycle_extrapolation_is_exact_on_the_circle(dt):
     truth = route.state_at(1.0 + dt)
     assert (nx, ny, nyaw) == pytest.approx((truth[0], truth[1], truth[3]), abs=1e-9)
     assert extrapolate_unicycle(0.0, 0.0, 0.0, 1.0, 0.0, 2.0) == pytest.approx((2.0, 0.0, 0.0))
+
+
+def test_contract_with_the_triangulator_messages():
+    tri = pytest.importorskip('triangulation.conversions')
+    s = sample()
+    t, markers, covs = markers_from_cloud(tri.markers_to_cloud(s.t, s.markers, s.covs,
+                                                               np.array([2, 2, 3])))
+    assert t == pytest.approx(s.t, abs=1e-9)
+    assert np.array_equal(markers, s.markers) and np.allclose(covs, s.covs, atol=1e-18)
+    t2, m2, c2, counts = tri.cloud_to_markers(cloud_from_markers(s.t, s.markers, s.covs))
+    assert np.array_equal(m2, s.markers) and np.allclose(c2, s.covs, atol=1e-18)
+    t3, pose, cov = pose_from_msg(tri.pose_to_msg(s.t, s.pose, s.pose_cov))
+    assert np.allclose(pose, s.pose) and np.allclose(cov, s.pose_cov, atol=1e-18)
