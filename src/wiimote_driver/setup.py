@@ -21,7 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'wiimote_driver = wiimote_driver.driver_node:main'
+            'wiimote_driver = wiimote_driver.driver_node:main',
+            'wiimote_multi_driver = wiimote_driver.multi_driver:main',
         ],
     },
 )

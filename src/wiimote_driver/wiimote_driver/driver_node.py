@@ -21,6 +21,7 @@ from geometry_msgs.msg import PolygonStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Bool
 
@@ -124,8 +125,12 @@ SPECS = (
 class WiimoteDriverNode(Node):
     """Publishes one camera's frames; sleeps and wakes on ``enable``."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, *, namespace: str | None = None,
+                 parameter_overrides: list[Parameter] | None = None,
+                 own_poll_timer: bool = True) -> None:
+        """Create the driver; ``own_poll_timer=False`` when a host calls ``poll`` instead."""
+        super().__init__(NODE_NAME, namespace=namespace,
+                         parameter_overrides=parameter_overrides)
         p = declare_parameters(self, SPECS)
         self.p = p
         self.site = load_rig_parameter(p['rig_file'])
@@ -177,7 +182,8 @@ class WiimoteDriverNode(Node):
         self._sleep_cmd_t = math.nan
         self._last_frame_arrival = math.nan
         self._warned: dict[str, float] = {}
-        self.create_timer(1.0 / p['poll_rate_hz'], self._poll)
+        if own_poll_timer:
+            self.create_timer(1.0 / p['poll_rate_hz'], self.poll)
         self.create_timer(p['diagnostics_period_s'], self._update_diagnostics)
         self.get_logger().info(
             f'{self.camera.name}: backend {p["backend"]}'
@@ -237,7 +243,8 @@ class WiimoteDriverNode(Node):
         self.backend.set_enabled(enabled, now)
         self.get_logger().info(f'{self.camera.name}: {"wake" if enabled else "sleep"}')
 
-    def _poll(self) -> None:
+    def poll(self) -> None:
+        """Publish every frame the backend has delivered by now."""
         now = self._now()
         for frame in self.backend.frames_until(now):
             self._publish(frame)

@@ -1,0 +1,95 @@
+r"""Many ``wiimote_driver`` nodes in one process, polled by one shared timer.
+
+Each camera is still its own node ``/camera_NN/wiimote_driver`` with the same
+topics, parameters and diagnostics as a stand-alone driver; only the process and
+the poll timer are shared. This is for the simulated rig on a small machine: 16
+separate driver processes cost 16 DDS participants and 16 executors. Run::
+
+    python -m wiimote_driver.multi_driver --ros-args -p camera_ids:=[1,2,3,4] \\
+        --params-file params/wiimote_driver.yaml
+
+``camera_ids`` empty (default) = every camera of the rig. Parameters of the
+drivers come from the command line / params file (``/**/wiimote_driver``);
+``camera_id`` is set per node.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.runner import run_node
+from lsvls_ros.site import load_rig_parameter
+from wiimote_driver.driver_node import WiimoteDriverNode
+
+HOST_NAME = 'wiimote_drivers'
+
+SPECS = (
+    ParamSpec('camera_ids', [0], 'cameras to run; [] or [0] = every camera of the rig',
+              read_only=True),
+    ParamSpec('rig_file', '', "site/rig file; '' = the default params/rig.yaml",
+              read_only=True),
+    ParamSpec('poll_rate_hz', 250.0, 'rate of the shared timer that collects due frames',
+              'Hz', minimum=10.0, maximum=2000.0, read_only=True),
+)
+
+
+class MultiDriverHost(Node):
+    """Creates one WiimoteDriverNode per camera and polls them all from one timer."""
+
+    def __init__(self) -> None:
+        super().__init__(HOST_NAME)
+        p = declare_parameters(self, SPECS)
+        site = load_rig_parameter(p['rig_file'])
+        ids = [int(i) for i in p['camera_ids'] if int(i) != 0] or list(site.camera_ids)
+        unknown = [i for i in ids if i not in site.camera_ids]
+        if unknown or len(set(ids)) != len(ids):
+            raise ParameterError(f"node {HOST_NAME!r}: parameter 'camera_ids': {ids} has "
+                                 f'unknown or repeated ids (rig {site.source}: '
+                                 f'{", ".join(str(i) for i in site.camera_ids)})')
+        self.drivers: list[WiimoteDriverNode] = []
+        executor = rclpy.get_global_executor()
+        try:
+            for cid in ids:
+                node = WiimoteDriverNode(
+                    namespace=f'/camera_{cid:02d}',
+                    parameter_overrides=[Parameter('camera_id', Parameter.Type.INTEGER, cid),
+                                         Parameter('rig_file', Parameter.Type.STRING,
+                                                   p['rig_file'])],
+                    own_poll_timer=False)
+                self.drivers.append(node)
+                executor.add_node(node)
+        except Exception:
+            self.destroy_node()
+            raise
+        self.create_timer(1.0 / p['poll_rate_hz'], self.poll)
+        self.get_logger().info(f'{len(self.drivers)} drivers: cameras '
+                               f'{", ".join(str(i) for i in ids)}')
+
+    def poll(self) -> None:
+        """Poll every driver."""
+        for node in self.drivers:
+            node.poll()
+
+    def destroy_node(self) -> None:
+        """Destroy the drivers, then the host."""
+        executor = rclpy.get_global_executor()
+        for node in self.drivers:
+            executor.remove_node(node)
+            node.destroy_node()
+        self.drivers = []
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m wiimote_driver.multi_driver``."""
+    return run_node(MultiDriverHost, executable='multi_driver',
+                    summary='\n\n'.join(__doc__.split('\n\n')[:3]), specs=SPECS, argv=argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
