@@ -243,7 +243,8 @@ class Triangulator:
                                         iterations=self.refine_iterations, weights=wts)
         rejected = 0
         # reprojection gate: drop the worst view while it is out of the gate
-        for _ in range(len(sel)):
+        gate2 = self.reprojection_gate_px * self.reprojection_gate_px
+        for _ in range(len(sel) if float((res * res).sum(axis=2).max()) > gate2 else 0):
             err = np.where(mask, np.hypot(res[..., 0], res[..., 1]), 0.0)  # (3, N)
             worst = err.argmax(axis=1)
             bad = err[np.arange(3), worst] > self.reprojection_gate_px
@@ -267,7 +268,7 @@ class Triangulator:
             cov = np.linalg.inv(jtj) * (self.pixel_sigma * self.pixel_sigma)
         except np.linalg.LinAlgError:
             return self._reject('degenerate_geometry')
-        if not (np.isfinite(X).all() and np.isfinite(cov).all()):
+        if not (math.isfinite(float(X.sum())) and math.isfinite(float(cov.sum()))):
             return self._reject('degenerate_geometry')
         pose = pose_from_markers(X)
         J = pose_jacobian(X)
@@ -317,24 +318,30 @@ class Triangulator:
             if 0.0 < span <= self.track_max_gap:
                 pred = last_x + (last_x - prev_x) * (dt / span)
         n = P.shape[0]
-        proj, w = project_batch(P, pred)  # (3, N, 2)
-        blobs = np.full((n, kmax, 2), 1e9)
+        proj, w = project_batch(P, pred)  # (3, N, 2), (3, N)
         cam, local = layout_indices(tuple(counts))[:2]
-        blobs[cam, local] = uv
-        dist = np.hypot(proj[:, :, None, 0] - blobs[None, :, :, 0],
-                        proj[:, :, None, 1] - blobs[None, :, :, 1])  # (3, N, Kmax)
-        best = dist.argmin(axis=2)
-        ok = (dist.min(axis=2) <= self.track_gate_px) & (w > 0)
-        if (ok.sum(axis=1) < 2).any():
+        diff = proj[:, cam, :] - uv  # (3, M, 2): each blob against its camera's projections
+        dist = np.sqrt((diff * diff).sum(axis=2)).tolist()
+        front = (w > 0).tolist()
+        cams = cam.tolist()
+        gate = self.track_gate_px
+        flat = [[-1] * n for _ in range(3)]
+        for m in range(3):
+            best = [gate] * n
+            row, fm, frm = dist[m], flat[m], front[m]
+            for b, c in enumerate(cams):
+                if row[b] <= best[c] and frm[c]:
+                    best[c] = row[b]
+                    fm[c] = b
+        used = [b for fm in flat for b in fm if b >= 0]
+        if len(set(used)) != len(used) or min(n - fm.count(-1) for fm in flat) < 2:
             return None
-        sig = np.where(ok, best, -1)
-        flat = offsets[None, :] + sig
-        used = flat[ok].tolist()
-        if len(set(used)) != len(used):
-            return None
-        flat = np.where(ok, flat, 0)
-        uv_c = np.where(ok[..., None], uv[flat], 0.0)
-        wts = np.where(ok, weights[flat], 0.0)
+        flat_a = np.array(flat)
+        ok = flat_a >= 0
+        flat_a = np.where(ok, flat_a, 0)
+        sig = np.where(ok, local[flat_a], -1)
+        uv_c = uv[flat_a] * ok[..., None]
+        wts = weights[flat_a] * ok
         return sig, uv_c, wts, pred
 
     def _check_layout(self, X: np.ndarray) -> float | None:
