@@ -196,3 +196,32 @@ def test_bad_parameters_exit_2(params, message):
                           env=dict(os.environ), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert message in proc.stderr
+
+
+def test_multi_driver_hosts_several_cameras_in_one_process():
+    with private_node('test_multi_probe') as (node, executor):
+        probe = Probe(node, (2, 4))
+        enable_pub = node.create_publisher(Bool, '/camera_04/enable', LATCHED_QOS)
+        with node_process('wiimote_driver.multi_driver', {'camera_ids': [2, 4]}) as proc:
+            assert spin_until(executor, lambda: all(len(v) >= 200 for v in probe.rx.values()),
+                              60.0), f'no frames: {[len(v) for v in probe.rx.values()]}'
+            for c in (2, 4):
+                rate, period = stamp_rate(probe.rx[c][-150:])
+                assert 85.0 < rate < 105.0, (c, rate)
+                assert period == pytest.approx(0.01, abs=0.0005)
+            assert spin_until(executor, lambda: enable_pub.get_subscription_count() > 0, 20.0)
+            t_cmd = time.time()
+            enable_pub.publish(Bool(data=False))
+            spin_for(executor, 1.0)
+            assert probe.rx[4][-1][1] - t_cmd < 0.05
+            assert probe.after(4, t_cmd + 0.5) == []
+            assert len(probe.after(2, t_cmd + 0.3)) >= 30
+        assert proc.returncode == 0
+
+
+def test_multi_driver_rejects_unknown_camera():
+    proc = subprocess.run([sys.executable, '-m', 'wiimote_driver.multi_driver',
+                           *ros_args({'camera_ids': [1, 99]})],
+                          env=dict(os.environ), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "'camera_ids'" in proc.stderr

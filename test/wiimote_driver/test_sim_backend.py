@@ -229,6 +229,16 @@ def test_sleep_and_wake():
     assert len(woken) == pytest.approx(92, abs=1)
 
 
+def test_clock_jump_is_skipped_not_replayed():
+    params = SimParams(**{**QUIET, 'max_catch_up_s': 1.0})
+    sim = SimulatedWiimote(down_camera(), fixed([[0, 0, 0]]), params, t0=0.0)
+    assert len(sim.frames_until(0.5)) == 50
+    frames = sim.frames_until(1e6)          # e.g. the first /clock message
+    assert sim.stats.skipped_catch_up == pytest.approx(1e8 - 50 - 100, abs=2)
+    assert len(frames) == 99                # the last second only (minus in-flight)
+    assert frames[0].capture_time >= 1e6 - 1.0 - 1e-6
+
+
 def test_start_asleep():
     sim = SimulatedWiimote(down_camera(), fixed([[0, 0, 0]]), enabled=False)
     assert sim.frames_until(2.0) == []

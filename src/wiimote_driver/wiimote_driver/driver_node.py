@@ -209,7 +209,7 @@ class WiimoteDriverNode(Node):
             ghost_prob=p['ghost_prob'], dropout_prob=p['dropout_prob'],
             latency_mean_s=p['latency_mean_s'], latency_jitter_s=p['latency_jitter_s'],
             nominal_latency_s=p['nominal_latency_s'], wake_delay_s=p['wake_delay_s'],
-            shuffle_blobs=p['shuffle_blobs'])
+            shuffle_blobs=p['shuffle_blobs'], max_catch_up_s=1.0)
 
     # ------------------------------------------------------------ helpers
     def _now(self) -> float:

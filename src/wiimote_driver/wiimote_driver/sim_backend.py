@@ -80,6 +80,10 @@ class SimParams:
     wake_delay_s : [s] from the enable command to the earliest capture (assumption 80 ms: the
         eight acknowledged writes of the IR enable sequence at ~10 ms each).
     shuffle_blobs : shuffle the slot order of each frame.
+    max_catch_up_s : [s] None (default, offline use: one call may cover a whole run) or
+        a limit: when ``frames_until`` is called more than this after the next capture
+        (a clock jump, e.g. the first /clock message with use_sim_time), the frames in
+        between are skipped (counted in ``SimStats.skipped_catch_up``). The node uses 1 s.
     """
 
     rate_hz: float = WIIMOTE_RATE_HZ
@@ -100,6 +104,7 @@ class SimParams:
     nominal_latency_s: float | None = None
     wake_delay_s: float = 0.080
     shuffle_blobs: bool = True
+    max_catch_up_s: float | None = None
 
     def __post_init__(self) -> None:
         def check(name: str, lo: float, hi: float = math.inf) -> None:
@@ -124,6 +129,7 @@ class SimParams:
         check('latency_min_s', 0.0, 10.0)
         check('nominal_latency_s', 0.0, 10.0)
         check('wake_delay_s', 0.0, 100.0)
+        check('max_catch_up_s', 0.0, 1e6)
         check('phase_s', 0.0, 1.0 / self.rate_hz if math.isfinite(self.rate_hz) else 0.0)
 
     @property
@@ -167,6 +173,7 @@ class SimStats:
     blobs_capped: int = 0
     blobs_missed: int = 0
     ghosts: int = 0
+    skipped_catch_up: int = 0
 
 
 def blob_size_from_depth(depth_m: np.ndarray, size_at_1m: float) -> np.ndarray:
@@ -434,6 +441,12 @@ class SimulatedWiimote:
         out: list[Frame] = []
         while self._pending and self._pending[0].arrival_time <= t_now:
             out.append(self._pending.popleft())
+        limit = self.params.max_catch_up_s
+        behind = t_now - limit if limit is not None else -math.inf
+        if self.capture_time(self._next_k) < behind:
+            k = self.first_index_at_or_after(behind)
+            self.stats.skipped_catch_up += k - self._next_k
+            self._next_k = k
         while True:
             capture = self.capture_time(self._next_k)
             if capture > t_now:
