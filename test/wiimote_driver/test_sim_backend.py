@@ -235,8 +235,10 @@ def test_clock_jump_is_skipped_not_replayed():
     assert len(sim.frames_until(0.5)) == 50
     frames = sim.frames_until(1e6)          # e.g. the first /clock message
     assert sim.stats.skipped_catch_up == pytest.approx(1e8 - 50 - 100, abs=2)
-    assert len(frames) == 99                # the last second only (minus in-flight)
-    assert frames[0].capture_time >= 1e6 - 1.0 - 1e-6
+    # the frame in flight at 0.5 s, then the last second only
+    assert frames[0].capture_time == pytest.approx(0.5)
+    assert len(frames) == 1 + 100
+    assert frames[1].capture_time >= 1e6 - 1.0 - 1e-6
 
 
 def test_start_asleep():
