@@ -34,6 +34,8 @@ camera_scheduler:
     sleep_margin_px: 0.0
     # [s, range [0.0, 60.0]] minimum on-time of a woken camera
     min_on_s: 0.5
+    # [s, range [0.0, 60.0]] a camera switched off is not woken again for the footprint/sector before
+    min_off_s: 1.0
     # [-, range [1, 16]] cameras that must see all three markers
     min_cameras: 2
     # [-] sleep outgoing cameras once the incoming ones deliver

@@ -19,7 +19,8 @@ Policies (``SchedulerConfig.policy``) only differ in the visibility oracle:
   (``visibility.FootprintModel``) with ``k_sigma`` standard deviations of their
   projection. A camera *enters* when the markers, within ``k_sigma`` sigma, can be
   ``wake_margin_px`` inside its image (the *may* clearance) at some time within its
-  wake-up horizon (the wake-up time of that camera + ``horizon_margin_s``); it
+  wake-up horizon (the wake-up time of that camera + ``horizon_margin_s``) and the
+  markers are not moving out of it (clearance at the end of the horizon >= now); it
   *stays* while the *may* clearance now is >= ``sleep_margin_px`` (<
   ``wake_margin_px``: hysteresis). Failure checks and replacements use the *must*
   clearance (all markers inside even ``k_sigma`` sigma off), so a camera is only
@@ -38,7 +39,8 @@ Shared rules, in order, at every ``step``:
    switched off; after ``retry_after_s`` it is ASLEEP again and may be woken.
 2. no fix yet, estimate older than ``odom_timeout_s`` or position sigma above
    ``lost_sigma_m``: every camera that has not failed is woken (initialisation).
-3. wake every camera that enters (and has not been released, see 5).
+3. wake every camera that enters (unless it was released, see 5, or switched
+   off less than ``min_off_s`` ago: hysteresis in time against estimate noise).
 4. a camera that neither stays nor enters is switched off once it has been on
    ``min_on_s`` -- unless it is delivering and fewer than ``min_cameras`` other
    cameras deliver (handover guard: the outgoing pair stays on until the
@@ -108,6 +110,7 @@ class SchedulerConfig:
     wake_margin_px: float = 10.0
     sleep_margin_px: float = 0.0
     min_on_s: float = 0.5
+    min_off_s: float = 1.0
     min_cameras: int = 2
     early_release: bool = True
     release_lookahead_s: float = 1.0
@@ -139,7 +142,7 @@ class SchedulerConfig:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}')
         for name in ('wake_up_time_s', 'horizon_margin_s', 'k_sigma', 'min_on_s',
-                     'wake_timeout_s',
+                     'min_off_s', 'wake_timeout_s',
                      'release_lookahead_s', 'handover_hold_s', 'retry_after_s', 'blob_gate_px',
                      'accel_sigma', 'yaw_accel_sigma', 'sector_hysteresis_deg'):
             if getattr(self, name) < 0.0:
@@ -154,6 +157,7 @@ class _Cam:
     enabled: bool = False
     t_on: float = -math.inf
     wake_t: float = -math.inf
+    t_off: float = -math.inf
     first_frame_t: float | None = None
     last_frame_t: float = -math.inf
     last_good_t: float = -math.inf
@@ -348,7 +352,11 @@ class CameraScheduler:
         in_horizon = taus_future[:, None] <= horizons[None, :] + 1e-9       # (S, C)
         clear_now = must[0]
         if cfg.policy == 'footprint':
-            enters = np.any((may >= cfg.wake_margin_px) & in_horizon, axis=0)
+            # the may clearance at the end of each camera's own horizon
+            last = np.maximum(in_horizon.sum(axis=0) - 1, 0)
+            at_end = may[last, np.arange(may.shape[1])]
+            approaching = at_end >= may[0] - 1e-6
+            enters = np.any((may >= cfg.wake_margin_px) & in_horizon, axis=0) & approaching
             stays = may[0] >= cfg.sleep_margin_px
             will_see = clear_later >= cfg.wake_margin_px
         else:
@@ -440,6 +448,7 @@ class CameraScheduler:
             self.stats.activations += 1
         else:
             cam.known_off = True
+            cam.t_off = t
             self.stats.deactivations += 1
 
     def _decide(self, t: float, reasons: dict[int, str]) -> None:
@@ -491,7 +500,8 @@ class CameraScheduler:
         for cid in usable:
             cam = self._cams[cid]
             i = col[cid]
-            if not cam.enabled and not cam.released and enters[i]:
+            if (not cam.enabled and not cam.released and enters[i]
+                    and t - cam.t_off >= cfg.min_off_s):
                 self._switch(cam, True, t)
                 reasons[cid] = (f'camera_{cid:02d} activate: markers in its '
                                 f'{cfg.policy} within {self.horizon(cid):.2f} s')

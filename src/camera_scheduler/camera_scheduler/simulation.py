@@ -157,7 +157,7 @@ def on_intervals(flags: np.ndarray, times: np.ndarray) -> list[tuple[float, floa
 
 
 def compute_metrics(result: SimResult, *, skip_s: float = 0.0,
-                    chatter_window_s: float = 1.0) -> ScheduleMetrics:
+                    chatter_window_s: float = 5.0) -> ScheduleMetrics:
     """Coverage, awake count, switches, chatter and the pair schedule of a run.
 
     ``skip_s`` leaves out the start (initialisation). Switches are changes of an
