@@ -33,6 +33,9 @@ frame_sync:
     drift_prior_ppm: 200.0
     # stamps further than this many jitter sigmas from the clock line stay out of the fit
     outlier_sigma: 4.0
+    # with compensate, a frame that can be neither interpolated nor extrapolated to the
+    # epoch (a camera's first frame after waking) joins the set only within this many s
+    max_uncompensated_skew: 0.002
     # frames with more blobs are malformed and dropped (Wiimote: 4)
     max_blobs: 4
     # frame_id of /ir_frames

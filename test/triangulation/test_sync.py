@@ -203,3 +203,27 @@ def test_future_and_stale_stamps_against_receive_time():
     assert sync.counters['future_stamp'] == 1 and sync.counters['stale_stamp'] == 1
     sets = feed(sync, merged(regular(1, 4.9, 10), regular(2, 4.9003, 10)))
     assert sets and sync.counters['frames'] == 20
+
+
+def test_last_frames_are_extrapolated_and_a_far_first_frame_is_left_out():
+    # camera 3 stops after 20 frames, its last one 4.3 ms before an epoch
+    moving = [(3, 0.1057 + 0.01 * k, np.array([[500.0 + 2.0 * k, 400.0, 3.0]]))
+              for k in range(20)]
+    sync = FrameSynchroniser([1, 2, 3], max_wait=0.03)
+    sets = feed(sync, merged(regular(1, 0.1, 40), regular(2, 0.1004, 40), moving))
+    last = [s for s in sets if 3 in s.camera_ids][-1]
+    obs = [o for o in last.observations if o.camera_id == 3][0]
+    assert sync.counters['observations_extrapolated'] >= 1
+    assert last.epoch == pytest.approx(0.30, abs=1e-9)
+    # the blob moves 2 px per 10 ms: extrapolated to the epoch, not left at its last frame
+    k_last = 19
+    expected_u = 500.0 + 2.0 * (k_last + (last.epoch - (0.1057 + 0.01 * k_last)) / 0.01)
+    assert obs.blobs[0, 0] == pytest.approx(expected_u, abs=1e-6)
+    # camera 4 wakes with its first frame 4.5 ms after an epoch (cameras 1, 2 at +7 ms):
+    # the set of that epoch leaves it out, the next one interpolates it
+    sync = FrameSynchroniser([1, 2, 4])
+    sets = feed(sync, merged(regular(1, 0.1070, 40), regular(2, 0.1074, 40),
+                             regular(4, 0.2045, 10)))
+    assert sync.counters['observations_dropped_skew'] >= 1
+    first4 = min(s.epoch for s in sets if 4 in s.camera_ids)
+    assert first4 == pytest.approx(0.21, abs=1e-9)

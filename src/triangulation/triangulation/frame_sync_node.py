@@ -56,6 +56,9 @@ SPECS = (
               1e5),
     ParamSpec('outlier_sigma', 4.0, 'stamps further from the clock line than this many jitter '
               'sigmas stay out of the fit', '-', 1.0, 100.0),
+    ParamSpec('max_uncompensated_skew', 0.002, 'a frame that can be neither interpolated nor '
+              'extrapolated (first frame after waking) joins a set only this close to its epoch',
+              's', 0.0, 0.1),
     ParamSpec('max_blobs', 4, 'frames with more blobs are dropped', '-', 1, 64),
     ParamSpec('frame_id', 'map', 'frame_id of /ir_frames'),
     ParamSpec('warn_throttle', 5.0, 'least interval between two warnings about dropped input',
@@ -85,7 +88,7 @@ class FrameSyncNode(Node):
             reset_gap=p['reset_gap'], max_future=p['max_future'], max_age=p['max_age'],
             clock_window=p['clock_window'], jitter_guess=p['jitter_guess'],
             drift_prior_ppm=p['drift_prior_ppm'], outlier_sigma=p['outlier_sigma'],
-            max_blobs=p['max_blobs'])
+            max_blobs=p['max_blobs'], max_uncompensated_skew=p['max_uncompensated_skew'])
         self.diag = DiagnosticsReporter(self, 'synchroniser')
         self.diag.counters = self.sync.counters
         self._dropped = 0

@@ -23,7 +23,9 @@ pairing). ``FrameSynchroniser`` does three things per camera and per set:
 3. **Common epoch.** Each camera's blobs are brought to ``e`` by linear
    interpolation of each blob's pixel track between the camera's consecutive
    frames around ``e`` (blobs associated by nearest neighbour), so that the
-   skew between cameras does not become a position error.
+   skew between cameras does not become a position error. After a camera's
+   last frame its track is extrapolated from its last two frames; a camera's
+   first frame after waking joins only if within ``max_uncompensated_skew``.
 
 Units: seconds (host clock, float) and pixels. Blob arrays are (K, 3) float64
 rows ``(u px, v px, size)`` of the interpolated 1024 x 768 Wiimote image.
@@ -307,6 +309,10 @@ class FrameSynchroniser:
     clock_window : effective number of frames in the clock fit
     jitter_guess : initial stamp jitter (s), sets the outlier gate until learnt
     drift_prior_ppm : one-sigma prior on the clock drift, ppm
+    outlier_sigma : stamps further from the clock line (in jitter sigmas) stay out of the fit
+    max_uncompensated_skew : with ``compensate``, an observation that can be neither
+        interpolated nor extrapolated (a camera's first frame after waking) is left out
+        of the set when its frame is further than this (s) from the epoch
     """
 
     def __init__(self, camera_ids: Iterable[int], *, period: float = NOMINAL_PERIOD_S,
@@ -316,13 +322,14 @@ class FrameSynchroniser:
                  track_gate_px: float = 25.0, reset_gap: float = 0.5, max_future: float = 0.5,
                  max_age: float = 2.0, clock_window: float = 200.0,
                  jitter_guess: float = 1e-3, drift_prior_ppm: float = 200.0,
-                 outlier_sigma: float = 4.0) -> None:
+                 outlier_sigma: float = 4.0, max_uncompensated_skew: float = 0.002) -> None:
         if not period > 0 or not slop > 0 or not max_wait >= 0:
             raise ValueError('period and slop must be positive, max_wait >= 0')
         self.period = period
         self.slop = slop
         self.max_wait = max_wait
         self.max_interp_gap = max_interp_gap
+        self.max_uncompensated_skew = max_uncompensated_skew
         self.compensate = compensate
         self.min_cameras = min_cameras
         self.width, self.height = width, height
@@ -548,12 +555,29 @@ class FrameSynchroniser:
                 self.counters['blobs_not_interpolated'] += unmatched
             return CameraObservation(cid, blobs, nearest.raw, nearest.stamp, True, sigma,
                                      scale)
+        if self.compensate and before is not None and after is None and len(frames) >= 2:
+            # the camera's last frames (it is going to sleep): extrapolate the track
+            prev = frames[-2]
+            if (before is frames[-1] and before.stamp - prev.stamp <= self.max_interp_gap
+                    and epoch - before.stamp <= self.slop):
+                blobs, scale, unmatched = interpolate_blobs(prev.blobs, prev.stamp,
+                                                            before.blobs, before.stamp, epoch,
+                                                            self.track_gate_px)
+                if unmatched:
+                    self.counters['blobs_not_interpolated'] += unmatched
+                self.counters['observations_extrapolated'] += 1
+                return CameraObservation(cid, blobs, before.raw, before.stamp, True, sigma,
+                                         scale)
         cands = [f for f in (before, after) if f is not None and abs(f.stamp - epoch)
                  <= self.slop]
         if not cands:
             return None
         nearest = min(cands, key=lambda f: abs(f.stamp - epoch))
         if self.compensate:
+            if abs(nearest.stamp - epoch) > self.max_uncompensated_skew:
+                # e.g. the first frame of a camera that just woke: too far from the epoch
+                self.counters['observations_dropped_skew'] += 1
+                return None
             self.counters['observations_not_interpolated'] += 1
         return CameraObservation(cid, nearest.blobs, nearest.raw, nearest.stamp, False, sigma)
 
