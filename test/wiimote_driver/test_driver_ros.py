@@ -108,8 +108,9 @@ def test_two_drivers_100hz_and_sleep_silences_one(capsys):
             enable_pub.publish(Bool(data=True))
             assert spin_until(executor, lambda: probe.after(1, t_wake), 10.0)
             wake_by_receipt = probe.after(1, t_wake)[0][0] - t_wake
-            spin_for(executor, 1.2)
-            assert 'camera_01' in probe.diag and 'camera_03' in probe.diag
+            assert spin_until(executor, lambda: 'camera_03' in probe.diag and probe.diag.get(
+                'camera_01', {}).get('connection') == 'streaming'
+                and 'wake_up_time_s' in probe.diag['camera_01'], 20.0), probe.diag
             d1, d3 = probe.diag['camera_01'], probe.diag['camera_03']
             assert float(d3['frame_rate_hz']) > 50.0
             assert d1['connection'] == 'streaming'
