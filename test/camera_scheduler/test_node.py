@@ -49,7 +49,8 @@ class FakeRig:
         self.site = site
         self.model = FootprintModel(site)
         self.kill = kill or {}
-        self.t0 = self.now()
+        self.t0 = None          # the winder waits at START_DEG until the node commands all
+
         self.odom_pub = node.create_publisher(Odometry, '/winder/odom', RELIABLE_QOS)
         self.blob_pubs = {c.camera_id: node.create_publisher(
             PolygonStamped, f'/{c.name}/blobs', SENSOR_QOS) for c in site.cameras}
@@ -70,6 +71,8 @@ class FakeRig:
         return self.node.get_clock().now().nanoseconds * 1e-9
 
     def azimuth_deg(self, t=None):
+        if self.t0 is None:
+            return START_DEG
         t = self.now() if t is None else t
         return START_DEG + 360.0 * (t - self.t0) / LAP_S
 
@@ -78,6 +81,8 @@ class FakeRig:
             self.enabled_at[cid] = self.now()
             self.history.append((self.azimuth_deg(), cid, msg.data))
         self.enable[cid] = msg.data
+        if self.t0 is None and len(self.enable) == len(self.site.cameras):
+            self.t0 = self.now()
 
     def tick(self):
         t = self.now()
