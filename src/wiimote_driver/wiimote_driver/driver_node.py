@@ -54,7 +54,8 @@ SPECS = (
     ParamSpec('rig_file', '', "site/rig file; '' = the default params/rig.yaml",
               read_only=True),
     ParamSpec('backend', 'sim', 'frame source', choices=('sim', 'hid'), read_only=True),
-    ParamSpec('start_enabled', True, 'start awake (false: wait for enable=true)'),
+    ParamSpec('start_enabled', True, 'start awake (false: wait for enable=true)',
+              read_only=True),
     ParamSpec('poll_rate_hz', 250.0, 'rate of the timer that collects due frames', 'Hz',
               minimum=10.0, maximum=2000.0, read_only=True),
     ParamSpec('diagnostics_period_s', 1.0, 'period of /diagnostics and of the rate window',
@@ -127,10 +128,13 @@ class WiimoteDriverNode(Node):
 
     def __init__(self, *, namespace: str | None = None,
                  parameter_overrides: list[Parameter] | None = None,
-                 own_poll_timer: bool = True) -> None:
-        """Create the driver; ``own_poll_timer=False`` when a host calls ``poll`` instead."""
+                 own_poll_timer: bool = True, **kwargs) -> None:
+        """Create the driver; ``own_poll_timer=False`` when a host calls ``poll`` instead.
+
+        Other keyword arguments (``cli_args``, ``context``, ...) go to ``rclpy.node.Node``.
+        """
         super().__init__(NODE_NAME, namespace=namespace,
-                         parameter_overrides=parameter_overrides)
+                         parameter_overrides=parameter_overrides, **kwargs)
         p = declare_parameters(self, SPECS)
         self.p = p
         self.site = load_rig_parameter(p['rig_file'])
