@@ -28,9 +28,9 @@ camera_scheduler:
     horizon_step_s: 0.05
     # [-, range [0.0, 10.0]] marker inflation in standard deviations
     k_sigma: 3.0
-    # [px, range [-500.0, 500.0]] inflated markers this far inside the image wake a camera
+    # [px, range [-500.0, 500.0]] a camera is woken when the markers may be this far inside its image (within k_sigma sigma) within its horizon
     wake_margin_px: 10.0
-    # [px, range [-500.0, 500.0]] awake cameras stay while the inflated markers are this far inside
+    # [px, range [-500.0, 500.0]] an awake camera stays while the markers may be this far inside its image
     sleep_margin_px: 0.0
     # [s, range [0.0, 60.0]] minimum on-time of a woken camera
     min_on_s: 0.5

@@ -157,3 +157,24 @@ def test_help_lists_the_parameters():
     assert result.returncode == 0
     for name in ('policy', 'wake_up_time_s', 'fail_frames', 'early_release'):
         assert name in result.stdout
+
+
+def test_parameters_change_at_run_time_and_are_validated():
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from camera_scheduler.scheduler_node import CameraSchedulerNode
+    rclpy.init()
+    try:
+        node = CameraSchedulerNode()
+        try:
+            ok = node.set_parameters([Parameter('min_on_s', value=1.5)])[0]
+            assert ok.successful and node.core.config.min_on_s == 1.5
+            bad = node.set_parameters([Parameter('sleep_margin_px', value=50.0)])[0]
+            assert not bad.successful and 'hysteresis' in bad.reason
+            assert node.core.config.sleep_margin_px == 0.0
+            assert not node.set_parameters([Parameter('policy', value='sector')])[0].successful
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown()

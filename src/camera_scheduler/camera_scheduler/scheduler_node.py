@@ -9,13 +9,16 @@ change. All decisions are made by ``camera_scheduler.core.CameraScheduler``.
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PolygonStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import Bool
 
 from camera_scheduler.conversions import active_message, estimate_from_odometry
@@ -56,10 +59,11 @@ SPECS = (
     ParamSpec('k_sigma', _C.k_sigma, 'marker inflation in standard deviations', '-', 0.0,
               10.0),
     ParamSpec('wake_margin_px', _C.wake_margin_px,
-              'inflated markers this far inside the image wake a camera', 'px', -500.0, 500.0),
+              'a camera is woken when the markers may be this far inside its image '
+              '(within k_sigma sigma) within its horizon', 'px', -500.0, 500.0),
     ParamSpec('sleep_margin_px', _C.sleep_margin_px,
-              'awake cameras stay while the inflated markers are this far inside', 'px',
-              -500.0, 500.0),
+              'an awake camera stays while the markers may be this far inside its image',
+              'px', -500.0, 500.0),
     ParamSpec('min_on_s', _C.min_on_s, 'minimum on-time of a woken camera', 's', 0.0, 60.0),
     ParamSpec('min_off_s', _C.min_off_s,
               'a camera switched off is not woken again for the footprint/sector before',
@@ -104,8 +108,8 @@ _CONFIG_KEYS = [f for f in SchedulerConfig.__dataclass_fields__]
 class CameraSchedulerNode(Node):
     """Thin wrapper of CameraScheduler: converts messages, runs the decision timer."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
         p = declare_parameters(self, SPECS)
         self.p = p
         if p['sleep_margin_px'] > p['wake_margin_px']:
@@ -143,6 +147,27 @@ class CameraSchedulerNode(Node):
         self._active_sent = False
         self.create_timer(1.0 / p['decision_rate_hz'], self._tick)
         self.create_timer(1.0, self._update_diagnostics)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Apply run-time changes of the scheduler parameters (validated as a whole)."""
+        changes = {}
+        for param in params:
+            if param.name in _CONFIG_KEYS:
+                value = param.value
+                if isinstance(getattr(self.core.config, param.name), float) and \
+                        isinstance(value, int) and not isinstance(value, bool):
+                    value = float(value)
+                changes[param.name] = value
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            config = replace(self.core.config, **changes)
+        except (TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.core.config = config
+        self.get_logger().info(f'parameters changed: {changes}')
+        return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------ helpers
     def _now(self) -> float:
