@@ -231,13 +231,13 @@ def test_sleep_switches_the_camera_off_and_silences_at_once():
     clock, fake, hid = make_rig()
     run(clock, hid, 0.3)
     hid.set_enabled(False, clock.t)
-    t_sleep = clock.t
+    # the first report of the disable sequence goes out with the command
+    assert [r.hex() for r in fake.written] == ENABLE_SEQUENCE_HEX + DISABLE_SEQUENCE_HEX[:1]
     frames = run(clock, hid, 0.6)
     assert frames == []
-    assert [r.hex() for r in fake.written[-3:]] == DISABLE_SEQUENCE_HEX
+    assert [r.hex() for r in fake.written] == ENABLE_SEQUENCE_HEX + DISABLE_SEQUENCE_HEX
     assert hid.state == 'asleep'
     assert not fake.ir_clock and not fake.ir_logic and not fake.streaming
-    assert fake.written[-3] == fake.written[8] and t_sleep == pytest.approx(0.3)
     # wake again: the full enable sequence, then frames
     hid.set_enabled(True, clock.t)
     frames = run(clock, hid, 0.9)
