@@ -5,7 +5,7 @@ topics, parameters and diagnostics as a stand-alone driver; only the process and
 the poll timer are shared. This is for the simulated rig on a small machine: 16
 separate driver processes cost 16 DDS participants and 16 executors. Run::
 
-    python -m wiimote_driver.multi_driver --ros-args -p camera_ids:=[1,2,3,4] \\
+    python -m wiimote_driver.multi_driver --ros-args -p camera_ids:=[1,2,3,4] \
         --params-file params/wiimote_driver.yaml
 
 ``camera_ids`` empty (default) = every camera of the rig. Parameters of the
@@ -87,7 +87,7 @@ class MultiDriverHost(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m wiimote_driver.multi_driver``."""
-    return run_node(MultiDriverHost, executable='multi_driver',
+    return run_node(MultiDriverHost, executable='wiimote_multi_driver',
                     summary='\n\n'.join(__doc__.split('\n\n')[:3]), specs=SPECS, argv=argv)
 
 
