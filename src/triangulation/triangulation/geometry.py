@@ -89,9 +89,9 @@ def project_batch(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     and its pixels are then meaningless but finite).
     """
     if P.ndim == 3:
-        p = np.einsum('vij,bj->bvi', P[..., :3], X) + P[None, :, :, 3]
+        p = (X @ P[..., :3].transpose(0, 2, 1)).transpose(1, 0, 2) + P[None, :, :, 3]
     else:
-        p = np.einsum('bvij,bj->bvi', P[..., :3], X) + P[..., 3]
+        p = (P[..., :3] @ X[:, None, :, None])[..., 0] + P[..., 3]
     w = p[..., 2]
     ws = np.where(np.abs(w) > 1e-12, w, 1e-12)
     return p[..., :2] / ws[..., None], w
@@ -127,22 +127,21 @@ def refine_points(P: np.ndarray, uv: np.ndarray, mask: np.ndarray, X0: np.ndarra
     A step longer than ``max_step_m`` (a bad start) is not taken.
     """
     X = np.array(X0, dtype=float)
+    b = X.shape[0]
     wts = mask.astype(float) if weights is None else np.where(mask, weights, 0.0)
     mcol = mask[..., None]
-    proj, _, J = reprojection_jacobian(P, X)
-    r = np.where(mcol, uv - proj, 0.0)
-    JW = J * wts[..., None, None]
-    JtJ = np.einsum('bvki,bvkj->bij', JW, J)
-    for it in range(iterations):
-        if it:
-            proj, _, J = reprojection_jacobian(P, X)
-            r = np.where(mcol, uv - proj, 0.0)
-            JW = J * wts[..., None, None]
-            JtJ = np.einsum('bvki,bvkj->bij', JW, J)
-        dx = np.linalg.solve(JtJ, np.einsum('bvki,bvk->bi', JW, r)[..., None])[..., 0]
-        dx[(np.abs(dx) > max_step_m).any(axis=1)] = 0.0
-        X += dx
-        r = r - np.einsum('bvki,bi->bvk', J, dx) * mcol
+    for it in range(max(iterations, 1)):
+        proj, _, J = reprojection_jacobian(P, X)
+        r = np.where(mcol, uv - proj, 0.0)
+        Jf = J.reshape(b, -1, 3)  # (B, 2V, 3): rows u, v of each view
+        JWt = (J * wts[..., None, None]).reshape(b, -1, 3).transpose(0, 2, 1)
+        JtJ = JWt @ Jf
+        if it >= iterations:
+            break
+        dx = np.linalg.solve(JtJ, JWt @ r.reshape(b, -1, 1))  # (B, 3, 1)
+        dx[(np.abs(dx) > max_step_m).any(axis=1)[:, 0]] = 0.0
+        X += dx[..., 0]
+        r = r - (Jf @ dx).reshape(r.shape) * mcol
     return X, JtJ, r
 
 
