@@ -56,7 +56,7 @@ Shared rules, in order, at every ``step``:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 import enum
 import math
 
@@ -560,7 +560,3 @@ class CameraScheduler:
         self.stats.coverage_steps += 1
         if n < self.config.min_cameras:
             self.stats.undercovered_steps += 1
-
-    def with_config(self, **changes: object) -> CameraScheduler:
-        """A fresh scheduler for the same site with some config fields changed."""
-        return CameraScheduler(self.site, replace(self.config, **changes))

@@ -22,7 +22,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Bool
 
 from camera_scheduler.conversions import active_message, estimate_from_odometry
-from camera_scheduler.core import Action, CameraScheduler, POLICIES, SchedulerConfig
+from camera_scheduler.core import CameraScheduler, POLICIES, SchedulerConfig
 from camera_scheduler.sector import derive_sector_table
 from lsvls_ros.conversions import polygon_to_blobs
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
@@ -144,7 +144,7 @@ class CameraSchedulerNode(Node):
         self._warned: dict[str, float] = {}
         self._published: dict[int, bool] = {}
         self._switches = 0
-        self._active_sent = False
+        self._active_labels: tuple = ()
         self.create_timer(1.0 / p['decision_rate_hz'], self._tick)
         self.create_timer(1.0, self._update_diagnostics)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -219,17 +219,18 @@ class CameraSchedulerNode(Node):
     def _tick(self) -> None:
         now = self._now()
         decisions = self.core.step(now)
-        reasons = list(dict.fromkeys(d.reason for d in decisions
-                                     if d.action is not Action.KEEP and d.reason))
+        reasons = list(dict.fromkeys(d.reason for d in decisions if d.reason))
         for d in decisions:
             if self._published.get(d.camera_id) != d.enabled:
                 self.enable_pubs[d.camera_id].publish(Bool(data=d.enabled))
                 if d.camera_id in self._published:
                     self._switches += 1
                 self._published[d.camera_id] = d.enabled
-        if reasons or not self._active_sent:
-            self._active_sent = True
-            states = {d.camera_id: d.state for d in decisions}
+        states = {d.camera_id: d.state for d in decisions}
+        labels = active_message(now, states, '').status[0].values
+        labels = tuple((kv.key, kv.value) for kv in labels)
+        if reasons or labels != self._active_labels:
+            self._active_labels = labels
             reason = '; '.join(reasons) or 'start'
             self.active_pub.publish(active_message(now, states, reason))
             for text in reasons:

@@ -90,7 +90,11 @@ def simulate(site: Site, config: SchedulerConfig | None = None, *, laps: float =
              failures: dict[int, float] | None = None, failure_mode: str = 'silent',
              initial_fix_s: float = 0.0, start_awake: bool = True, seed: int = 1,
              scheduler: CameraScheduler | None = None) -> SimResult:
-    """Run the scheduler on the route for ``laps`` laps (see module doc)."""
+    """Run the scheduler on the route for ``laps`` laps (see module doc).
+
+    ``scheduler`` (optional) is used instead of a new ``CameraScheduler(site, config)``,
+    so that a test can inspect it afterwards.
+    """
     rng = np.random.default_rng(seed)
     route = site.route
     sched = scheduler or CameraScheduler(site, config)
@@ -197,14 +201,12 @@ def compute_metrics(result: SimResult, *, skip_s: float = 0.0,
                 pair_on.append(b - a)
                 if first == firsts[0]:
                     pair_starts.append(a)
-    dt = times[1] - times[0]
     for k, first in enumerate(firsts):
         nxt = firsts[(k + 1) % len(firsts)]
         both = pair_flags[first] & pair_flags[nxt]
         runs = [b - a for a, b in on_intervals(both, times) if a > times[0] and b < times[-1]]
         overlaps.extend(runs)
     period = float(np.mean(np.diff(pair_starts))) if len(pair_starts) >= 2 else float('nan')
-    del dt
     return ScheduleMetrics(
         coverage=float(np.mean(covered >= 2)), min_covering=int(covered.min()),
         mean_awake=float(enabled.sum(axis=1).mean()), switches_per_lap=switches / laps,
