@@ -179,8 +179,10 @@ class WiimoteDriverNode(Node):
         self.info_pub = self.create_publisher(CameraInfo, 'camera_info', LATCHED_QOS)
         self.info_pub.publish(camera_info_from_camera(self.camera, now))
         self.create_subscription(Bool, 'enable', self._on_enable, LATCHED_QOS)
+        # The reporter's own timer is pushed out of the way (1e6 s): values are
+        # computed and published together in _update_diagnostics, so they are fresh.
         self.diag = DiagnosticsReporter(self, 'camera', hardware_id=self.camera.name,
-                                        period_s=p['diagnostics_period_s'])
+                                        period_s=1e6)
         self._window: deque[tuple[float, float]] = deque()   # (arrival, stamp) of frames
         self._wake_cmd_t = math.nan
         self._sleep_cmd_t = math.nan
@@ -306,6 +308,7 @@ class WiimoteDriverNode(Node):
                 self.diag.set_status(WARN, backend.state)
             else:
                 self.diag.set_status(OK, backend.state)
+        self.diag.publish()
 
 
 def main(argv: list[str] | None = None) -> int:
