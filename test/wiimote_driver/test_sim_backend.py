@@ -244,6 +244,8 @@ def test_clock_jump_is_skipped_not_replayed():
 def test_start_asleep():
     sim = SimulatedWiimote(down_camera(), fixed([[0, 0, 0]]), enabled=False)
     assert sim.frames_until(2.0) == []
+    assert sim.frames_until(1e7) == []      # asleep time is skipped, not iterated
+    sim = SimulatedWiimote(down_camera(), fixed([[0, 0, 0]]), enabled=False)
     sim.set_enabled(True, 2.0)
     assert sim.frames_until(2.5)
 

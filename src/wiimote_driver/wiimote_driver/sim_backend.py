@@ -454,6 +454,8 @@ class SimulatedWiimote:
             k = self._next_k
             self._next_k += 1
             if capture < self._awake_from:
+                self._next_k = max(self._next_k, self.first_index_at_or_after(
+                    min(self._awake_from, t_now)))
                 continue
             if capture >= self._asleep_from:
                 self.stats.asleep_skipped += 1
