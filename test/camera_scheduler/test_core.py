@@ -1,7 +1,10 @@
 """Scheduler core on the offline simulator: coverage, invariants, hysteresis, failures."""
 
+from dataclasses import replace
 import math
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 
@@ -271,3 +274,16 @@ def test_config_validation():
         SchedulerConfig(min_cameras=0)
     with pytest.raises(ValueError):
         SchedulerConfig(k_sigma=math.nan)
+
+
+@pytest.mark.slow
+@settings(max_examples=6, deadline=None)
+@given(start_deg=st.floats(0.0, 360.0), wake=st.floats(0.05, 0.5),
+       policy=st.sampled_from(['footprint', 'sector']), early=st.booleans())
+def test_coverage_holds_for_any_start_and_wake_up_delay(site, start_deg, wake, policy, early):
+    route = replace(site.route, start_azimuth=math.radians(start_deg))
+    moved = replace(site, route=route)
+    cfg = SchedulerConfig(policy=policy, early_release=early, wake_up_time_s=wake)
+    result = simulate(moved, cfg, laps=1.0, wake_delay_s=wake, seed=int(start_deg))
+    assert result.covered.min() >= 2
+    assert compute_metrics(result).chatter == 0
