@@ -7,7 +7,7 @@ import subprocess
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PolygonStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -65,6 +65,9 @@ class FakeRig:
         node.create_subscription(DiagnosticArray, '/camera_scheduler/active',
                                  lambda m: self.active.append(parse_active_message(m)),
                                  LATCHED_QOS)
+        self.diag = {}
+        node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 10)
+        self.diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
         node.create_timer(0.01, self.tick)
 
     def now(self):
@@ -103,6 +106,17 @@ class FakeRig:
             blobs = np.column_stack([vis, np.full(len(vis), 3.0)])
             self.blob_pubs[cid].publish(blobs_to_polygon(t, f'camera_{cid:02d}_optical', blobs))
 
+    def on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == 'camera_scheduler: scheduler':
+                self.diag = {kv.key: kv.value for kv in status.values}
+
+    def report_wake_up(self, cid, seconds):
+        """What a driver reports: status hardware_id camera_NN, key wake_up_time_s."""
+        self.diag_pub.publish(DiagnosticArray(status=[DiagnosticStatus(
+            name='camera_scheduler_test: camera', hardware_id=f'camera_{cid:02d}',
+            values=[KeyValue(key='wake_up_time_s', value=f'{seconds}')])]))
+
     def awake(self):
         return sorted(c for c, on in self.enable.items() if on)
 
@@ -139,6 +153,11 @@ def test_scheduler_node_wakes_hands_over_and_replaces_a_dead_camera(slow_rig, po
         assert 4 in awake and (1 in awake or 2 in awake)
         texts = ' '.join(r for r, _, _ in rig.active)
         assert 'camera_03 failed' in texts and 'replacement' in texts
+        # diagnostics: the failed camera and the driver-reported wake-up time
+        rig.report_wake_up(5, 0.75)
+        assert spin_until(executor, lambda: rig.diag.get('failed_cameras') == '3'
+                          and rig.diag.get('wake_up_time_max_s') == '0.75', 10.0), rig.diag
+        assert int(rig.diag['failures']) >= 1 and int(rig.diag['replacements']) >= 1
         assert proc.poll() is None
 
 
