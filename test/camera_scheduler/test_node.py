@@ -198,3 +198,14 @@ def test_parameters_change_at_run_time_and_are_validated():
             node.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_params_file_lists_every_parameter_with_its_default():
+    from camera_scheduler.scheduler_node import SPECS
+    from lsvls_ros.site import params_dir
+    data = yaml.safe_load((params_dir() / 'camera_scheduler.yaml').read_text())
+    values = data['camera_scheduler']['ros__parameters']
+    assert set(values) == {s.name for s in SPECS}
+    for spec in SPECS:
+        assert values[spec.name] == spec.default, spec.name
+        assert type(values[spec.name]) is type(spec.default), spec.name
