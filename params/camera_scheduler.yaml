@@ -47,7 +47,7 @@ camera_scheduler:
     # [Hz, range [1.0, 1000.0]] camera frame rate
     frame_rate_hz: 100.0
     # [-, range [1, 10000]] frames without a good one that mark an expected camera failed
-    fail_frames: 10
+    fail_frames: 25
     # [s, range [0.0, 3600.0]] a failed camera may be woken again after
     retry_after_s: 5.0
     # [s, range [0.0, 60.0]] a woken camera without any frame this long is failed

@@ -20,7 +20,7 @@ from lsvls_core.rig import load_site
 from lsvls_ros.site import default_rig_file
 
 WAKE = 0.3          # simulated wake-up delay, s
-N_FRAMES = 10       # SchedulerConfig.fail_frames default
+N_FRAMES = 25       # SchedulerConfig.fail_frames default
 DECISION = 1 / 50   # simulator decision period, s
 
 

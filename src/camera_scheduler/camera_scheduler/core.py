@@ -116,7 +116,7 @@ class SchedulerConfig:
     release_lookahead_s: float = 1.0
     handover_hold_s: float = 0.1
     frame_rate_hz: float = 100.0
-    fail_frames: int = 10
+    fail_frames: int = 25
     retry_after_s: float = 5.0
     wake_timeout_s: float = 1.0
     good_frame_timeout_s: float = 0.1

@@ -1,13 +1,24 @@
-"""Starting and stopping the node graph as separate processes.
+"""Starting and stopping the node graph.
 
-Each ``NodeSpec`` runs as ``python -m <module> --ros-args ...`` with its output
-in ``<log_dir>/<namespace>_<name>.log``. ``stop`` sends SIGINT to every node
-(the nodes' clean Ctrl-C path), waits, then escalates to SIGTERM and SIGKILL.
+Modes:
+
+* ``processes``: each ``NodeSpec`` runs alone as ``python -m <module> --ros-args ...``;
+* ``groups``: one container process (``lsvls_bringup.container``) per ``NodeSpec.group``
+  (simulator, cameras, estimator, control), each node on the container's executor;
+* ``single``: every node in one container process.
+
+Before starting, each node's parameters (its params files' applicable sections,
+the user's overrides, then the graph's own values) are merged into one file
+``<log_dir>/params/<node>.yaml`` keyed by the node's full name, so that renamed and
+namespaced nodes get their settings in every mode. Output goes to
+``<log_dir>/<process>.log``. ``stop`` sends SIGINT (the nodes' clean Ctrl-C
+path), waits, then escalates to SIGTERM and SIGKILL.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import json
 import os
 from pathlib import Path
 import signal
@@ -17,14 +28,22 @@ import time
 
 from lsvls_bringup.graph import NodeSpec
 
+MODES = ('processes', 'groups', 'single')
+
 
 @dataclass
 class RunningNode:
-    """A started node process."""
+    """A started process: one node, or a container of several."""
 
-    spec: NodeSpec
+    name: str
+    specs: list[NodeSpec]
     process: subprocess.Popen
     log_path: Path
+
+    @property
+    def fqn(self) -> str:
+        """Name for messages: the node's full name, or the container's name."""
+        return self.name
 
 
 def parse_params_overrides(items: list[str]) -> dict[str, tuple[str, ...]]:
@@ -48,7 +67,11 @@ class ProcessGraph:
 
     def __init__(self, nodes: list[NodeSpec], *, params_dir: Path, log_dir: Path,
                  overrides: dict[str, tuple[str, ...]] | None = None,
-                 python: str = sys.executable, env: dict[str, str] | None = None) -> None:
+                 python: str = sys.executable, env: dict[str, str] | None = None,
+                 mode: str = 'processes') -> None:
+        if mode not in MODES:
+            raise ValueError(f'mode must be one of {", ".join(MODES)}, got {mode!r}')
+        self.mode = mode
         self.nodes = nodes
         self.params_dir = params_dir
         self.log_dir = log_dir
@@ -60,18 +83,42 @@ class ProcessGraph:
         if unknown:
             raise ValueError(f'--params-file names unknown node(s): {", ".join(sorted(unknown))}')
 
+    def params_file(self, spec: NodeSpec) -> Path:
+        """Write and return the merged parameters file of one node."""
+        extra = self.overrides.get(spec.name, ()) + self.overrides.get(spec.fqn, ())
+        return spec.write_params_file(self.params_dir, self.log_dir / 'params', extra)
+
+    def _launch(self, name: str, specs: list[NodeSpec], command: list[str]) -> None:
+        log_path = self.log_dir / f'{name.strip("/").replace("/", "_")}.log'
+        with log_path.open('w') as log:
+            proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
+                                    env=self.env, start_new_session=True)
+        self.running.append(RunningNode(name, specs, proc, log_path))
+
     def start(self) -> None:
-        """Start every node."""
+        """Write the merged parameter files, then start every process."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        files = {id(spec): self.params_file(spec) for spec in self.nodes}
+        if self.mode == 'processes':
+            for spec in self.nodes:
+                self._launch(spec.fqn, [spec], spec.command(self.python, files[id(spec)]))
+            return
+        groups: dict[str, list[NodeSpec]] = {}
         for spec in self.nodes:
-            extra = self.overrides.get(spec.name, ()) + self.overrides.get(spec.fqn, ())
-            log_path = self.log_dir / (spec.fqn.strip('/').replace('/', '_') + '.log')
-            log = log_path.open('w')
-            proc = subprocess.Popen(spec.command(self.python, self.params_dir, extra),
-                                    stdout=log, stderr=subprocess.STDOUT, env=self.env,
-                                    start_new_session=True)
-            log.close()
-            self.running.append(RunningNode(spec, proc, log_path))
+            group = spec.group if self.mode == 'groups' else 'all'
+            groups.setdefault(group if spec.node_class else spec.fqn, []).append(spec)
+        for group, specs in groups.items():
+            if len(specs) == 1 and not specs[0].node_class:
+                spec = specs[0]
+                self._launch(spec.fqn, [spec], spec.command(self.python, files[id(spec)]))
+                continue
+            listing = [{'node_class': s.node_class,
+                        'ros_args': s.ros_arguments(files[id(s)]),
+                        'shared_poll': s.package == 'wiimote_driver'} for s in specs]
+            spec_path = self.log_dir / f'container_{group}.json'
+            spec_path.write_text(json.dumps(listing, indent=1))
+            self._launch(f'container_{group}', specs,
+                         [self.python, '-m', 'lsvls_bringup.container', str(spec_path)])
 
     def failed(self) -> list[RunningNode]:
         """Nodes whose process has exited."""
@@ -91,7 +138,7 @@ class ProcessGraph:
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline and any(r.process.poll() is None for r in alive):
                 time.sleep(0.05)
-        return {r.spec.fqn: r.process.wait() for r in self.running}
+        return {r.name: r.process.wait() for r in self.running}
 
     def tail(self, node: RunningNode, lines: int = 15) -> str:
         """Last lines of a node's log."""

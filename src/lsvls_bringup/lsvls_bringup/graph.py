@@ -15,6 +15,9 @@ from pathlib import Path
 import sys
 from typing import Any
 
+import yaml
+
+from lsvls_core.config import ConfigError, load_yaml_mapping
 from lsvls_core.rig import Site
 
 
@@ -23,7 +26,12 @@ class NodeSpec:
     """One node of the graph.
 
     ``params_files`` are file names inside the params directory, applied in
-    order (later files override earlier ones), then ``parameters``.
+    order (later files override earlier ones), then ``parameters``. The
+    section of a file that applies is the one keyed by the node's name, full
+    name, ``/**`` or ``/**/<name>``, or by ``params_key`` (the original node name
+    of a renamed or re-namespaced node, e.g. the second EKF). ``node_class`` is
+    ``module:Class`` for running the node inside a container process; ``group``
+    names the container it runs in.
     """
 
     name: str
@@ -34,32 +42,74 @@ class NodeSpec:
     params_files: tuple[str, ...] = ()
     parameters: dict[str, Any] = field(default_factory=dict)
     remaps: dict[str, str] = field(default_factory=dict)
+    params_key: str = ''
+    node_class: str = ''
+    group: str = 'main'
 
     @property
     def fqn(self) -> str:
         """Fully qualified node name, e.g. /camera_03/wiimote_driver."""
         return f'{self.namespace.rstrip("/")}/{self.name}' if self.namespace else f'/{self.name}'
 
-    def ros_arguments(self, params_dir: Path, extra_params_files: tuple[str, ...] = ()
-                      ) -> list[str]:
-        """``--ros-args`` list: node name, namespace, params files, parameters, remaps."""
+    @property
+    def file_stem(self) -> str:
+        """A file-name-safe form of the full name, e.g. camera_03_wiimote_driver."""
+        return self.fqn.strip('/').replace('/', '_')
+
+    def section_keys(self) -> set[str]:
+        """Keys of a ros__parameters file whose section applies to this node."""
+        keys = {self.name, '/' + self.name, self.fqn, self.fqn.lstrip('/'), '/**',
+                '/**/' + self.name}
+        if self.params_key:
+            keys |= {self.params_key, '/' + self.params_key, '/**/' + self.params_key}
+        return keys
+
+    def resolve_parameters(self, params_dir: Path, extra_params_files: tuple[str, ...] = ()
+                           ) -> dict[str, Any]:
+        """Merged parameters from the files (in order), then ``parameters``.
+
+        Raises ConfigError naming the file for unreadable or malformed files.
+        """
+        merged: dict[str, Any] = {}
+        files = [params_dir / name for name in self.params_files]
+        files += [Path(p) for p in extra_params_files]
+        for path in files:
+            data = load_yaml_mapping(path)
+            for key, section in data.items():
+                if key not in self.section_keys():
+                    continue
+                if not isinstance(section, dict) or not isinstance(
+                        section.get('ros__parameters', {}), dict):
+                    raise ConfigError(f'{path}: section {key!r} must hold a '
+                                      f'ros__parameters mapping')
+                merged.update(section.get('ros__parameters', {}))
+        merged.update(self.parameters)
+        return merged
+
+    def write_params_file(self, params_dir: Path, out_dir: Path,
+                          extra_params_files: tuple[str, ...] = ()) -> Path:
+        """Write the merged parameters keyed by the full node name; returns the path."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        path = out_dir / f'{self.file_stem}.yaml'
+        params = self.resolve_parameters(params_dir, extra_params_files)
+        path.write_text(yaml.safe_dump({self.fqn: {'ros__parameters': params}},
+                                       sort_keys=False), encoding='utf-8')
+        return path
+
+    def ros_arguments(self, params_file: Path | None = None) -> list[str]:
+        """``--ros-args``: node name, namespace, the (merged) params file, remaps."""
         args = ['--ros-args', '-r', f'__node:={self.name}']
         if self.namespace:
             args += ['-r', f'__ns:={self.namespace}']
-        for name in self.params_files:
-            args += ['--params-file', str(params_dir / name)]
-        for path in extra_params_files:
-            args += ['--params-file', str(path)]
-        for key, value in self.parameters.items():
-            args += ['-p', f'{key}:={format_parameter(value)}']
+        if params_file is not None:
+            args += ['--params-file', str(params_file)]
         for src, dst in self.remaps.items():
             args += ['-r', f'{src}:={dst}']
         return args
 
-    def command(self, python: str, params_dir: Path,
-                extra_params_files: tuple[str, ...] = ()) -> list[str]:
-        """The command line that runs this node with the given interpreter."""
-        return [python, '-m', self.module, *self.ros_arguments(params_dir, extra_params_files)]
+    def command(self, python: str, params_file: Path | None = None) -> list[str]:
+        """The command line that runs this node alone with the given interpreter."""
+        return [python, '-m', self.module, *self.ros_arguments(params_file)]
 
 
 def format_parameter(value: Any) -> str:
@@ -73,20 +123,35 @@ def format_parameter(value: Any) -> str:
     return repr(value)
 
 
+#: Ground-truth rate of the simulator in the full graph (the node's default is 200 Hz):
+#: every driver consumes it, and 100 Hz halves that load on a 2-core machine.
+SIM_RATE_HZ = 100.0
+
+#: Topics the main job does not record: derivable from recorded ones, and each recorded
+#: message costs the recorder a callback.
+NOT_RECORDED = ('/rosout', '/parameter_events', '/winder/markers_true',
+                '/winder/pose_predicted', '/winder/pose_predicted_paper',
+                '/winder_sim/applied_cmd')
+
+
 def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
-                scheduler_policy: str = 'footprint', paper_ekf: bool = True,
+                scheduler_policy: str = 'footprint', paper_ekf: bool = False,
                 drivers: bool = True) -> list[NodeSpec]:
     """The simulated system: simulator, 16 drivers, sync, triangulation, EKF(s), scheduler,
     controller.
 
-    ``paper_ekf`` adds a second EKF with the paper's noise preset that publishes
-    /winder/odom_paper from the same measurements (for the side-by-side report);
-    the controller and scheduler use the ``ekf_preset`` filter on /winder/odom.
+    ``paper_ekf`` adds a second, live EKF with the paper's noise preset that publishes
+    /winder/odom_paper from the same measurements; by default the report instead runs
+    the paper preset offline over the recorded /winder/markers (same measurements,
+    no CPU taken from the live graph). The controller and scheduler use the
+    ``ekf_preset`` filter on /winder/odom.
     """
     common = {'rig_file': rig_file} if rig_file else {}
     nodes = [NodeSpec('winder_sim', 'winder_controller', 'winder_sim',
                       'winder_controller.winder_sim_node', params_files=('winder_sim.yaml',),
-                      parameters=dict(common))]
+                      parameters={**common, 'rate': SIM_RATE_HZ},
+                      node_class='winder_controller.winder_sim_node:WinderSimNode',
+                      group='plant')]
     if drivers:
         for cam in site.cameras:
             nodes.append(NodeSpec(
@@ -94,30 +159,41 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                 'wiimote_driver.driver_node', namespace=f'/{cam.name}',
                 params_files=('wiimote_driver.yaml',),
                 parameters={**common, 'camera_id': cam.camera_id, 'backend': 'sim',
-                            'truth_source': 'topic'}))
+                            'truth_source': 'topic'},
+                node_class='wiimote_driver.driver_node:WiimoteDriverNode', group='cameras'))
     nodes += [
         NodeSpec('frame_sync', 'triangulation', 'frame_sync', 'triangulation.frame_sync_node',
-                 params_files=('frame_sync.yaml',), parameters=dict(common)),
+                 params_files=('frame_sync.yaml',), parameters=dict(common),
+                 node_class='triangulation.frame_sync_node:FrameSyncNode', group='estimator'),
         NodeSpec('triangulator', 'triangulation', 'triangulator',
                  'triangulation.triangulation_node', params_files=('triangulator.yaml',),
-                 parameters=dict(common)),
+                 parameters=dict(common),
+                 node_class='triangulation.triangulation_node:TriangulatorNode',
+                 group='estimator'),
         NodeSpec('ekf_tracker', 'ekf_tracker', 'ekf_tracker', 'ekf_tracker.ekf_node',
                  params_files=('ekf_tracker.yaml', f'ekf_{ekf_preset}.yaml'),
-                 parameters=dict(common)),
+                 parameters=dict(common), node_class='ekf_tracker.ekf_node:EkfNode',
+                 group='estimator'),
     ]
     if paper_ekf:
-        nodes.append(NodeSpec('ekf_tracker_paper', 'ekf_tracker', 'ekf_tracker',
-                              'ekf_tracker.ekf_node',
+        nodes.append(NodeSpec('ekf_tracker', 'ekf_tracker', 'ekf_tracker',
+                              'ekf_tracker.ekf_node', namespace='/paper_preset',
                               params_files=('ekf_tracker.yaml', 'ekf_paper.yaml'),
-                              parameters=dict(common),
-                              remaps={'/winder/odom': '/winder/odom_paper'}))
+                              parameters={**common, 'lookahead_s': 0.0},
+                              remaps={'/winder/odom': '/winder/odom_paper',
+                                      '/winder/pose_predicted': '/winder/pose_predicted_paper'},
+                              node_class='ekf_tracker.ekf_node:EkfNode', group='estimator'))
     nodes += [
         NodeSpec('camera_scheduler', 'camera_scheduler', 'camera_scheduler',
                  'camera_scheduler.scheduler_node', params_files=('camera_scheduler.yaml',),
-                 parameters={**common, 'policy': scheduler_policy}),
+                 parameters={**common, 'policy': scheduler_policy},
+                 node_class='camera_scheduler.scheduler_node:CameraSchedulerNode',
+                 group='control'),
         NodeSpec('winder_controller', 'winder_controller', 'winder_controller',
                  'winder_controller.controller_node', params_files=('winder_controller.yaml',),
-                 parameters=dict(common)),
+                 parameters=dict(common),
+                 node_class='winder_controller.controller_node:WinderControllerNode',
+                 group='control'),
     ]
     return nodes
 
@@ -127,7 +203,9 @@ LAUNCH_HEADER = '''\
 
 GENERATED by `python -m lsvls_bringup.graph --emit-launch` from
 lsvls_bringup/graph.py -- do not edit; test/lsvls_bringup/test_graph.py checks
-that it matches the graph description.
+that it matches the graph description. Each node gets the sections of its
+params files that apply to it (by name, full name, /** or /**/name), merged in
+order, exactly as the bring-up program does.
 """
 
 import os
@@ -135,10 +213,21 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch_ros.actions import Node
+import yaml
+
+
+def _parameters(files, keys):
+    params = os.path.join(get_package_share_directory('lsvls_bringup'), 'params')
+    merged = {}
+    for name in files:
+        with open(os.path.join(params, name), encoding='utf-8') as stream:
+            for key, section in (yaml.safe_load(stream) or {}).items():
+                if key in keys:
+                    merged.update(section.get('ros__parameters', {}))
+    return merged
 
 
 def generate_launch_description():
-    params = os.path.join(get_package_share_directory('lsvls_bringup'), 'params')
     return LaunchDescription([
 '''
 
@@ -147,12 +236,11 @@ def emit_launch(nodes: list[NodeSpec]) -> str:
     """Source of a launch file equivalent to ``nodes``."""
     out = [LAUNCH_HEADER]
     for spec in nodes:
-        files = ', '.join(f"os.path.join(params, '{f}')" for f in spec.params_files)
-        params = repr(spec.parameters) if spec.parameters else ''
-        param_list = ', '.join(p for p in (files, params) if p)
         out.append(f'        Node(package={spec.package!r}, executable={spec.executable!r}, '
                    f'name={spec.name!r}, namespace={spec.namespace!r},\n'
-                   f'             parameters=[{param_list}],\n'
+                   f'             parameters=[_parameters({list(spec.params_files)!r}, '
+                   f'{sorted(spec.section_keys())!r}),\n'
+                   f'                         {spec.parameters!r}],\n'
                    f'             remappings={sorted(spec.remaps.items())!r}, '
                    f"output='screen'),\n")
     out.append('    ])\n')

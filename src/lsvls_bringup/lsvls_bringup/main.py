@@ -19,7 +19,7 @@ import sys
 import time
 
 from lsvls_bringup.bringup import parse_params_overrides, ProcessGraph
-from lsvls_bringup.graph import build_graph, NodeSpec
+from lsvls_bringup.graph import build_graph, NodeSpec, NOT_RECORDED
 from lsvls_core.config import ConfigError
 from lsvls_core.rig import load_site
 
@@ -40,6 +40,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument('--params-file', action='append', default=[], metavar='NODE=FILE',
                         help='extra ros__parameters file for a node (name or full name); '
                              'repeatable, applied after the defaults')
+    parser.add_argument('--mode', choices=('groups', 'single', 'processes'), default='groups',
+                        help='groups: one process per group of nodes (simulator, cameras, '
+                             'estimator, control); single: one process; processes: one per '
+                             'node')
     parser.add_argument('--startup-timeout', type=float, default=90.0,
                         help='seconds to wait for /winder/odom')
     parser.add_argument('--no-report', action='store_true', help='record only')
@@ -51,7 +55,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 class Progress:
-    """Live view of the run: a private rclpy node subscribing odom, truth and the awake set."""
+    """Live view of the run: a private rclpy node subscribing odom and the awake set.
+
+    (Not the 100 Hz ground truth: on a 2-core machine every subscriber counts.)
+    """
 
     def __init__(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
@@ -69,21 +76,15 @@ class Progress:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.odom = None
-        self.truth = None
         self.odom_count = 0
         self.awake = ''
         self.node.create_subscription(Odometry, '/winder/odom', self._on_odom, RELIABLE_QOS)
-        self.node.create_subscription(Odometry, '/winder/ground_truth', self._on_truth,
-                                      RELIABLE_QOS)
         self.node.create_subscription(DiagnosticArray, '/camera_scheduler/active',
                                       self._on_active, LATCHED_QOS)
 
     def _on_odom(self, msg) -> None:
         self.odom = msg
         self.odom_count += 1
-
-    def _on_truth(self, msg) -> None:
-        self.truth = msg
 
     def _on_active(self, msg) -> None:
         for status in msg.status:
@@ -99,12 +100,11 @@ class Progress:
 
     def line(self) -> str:
         """One status line."""
-        err = ''
-        if self.odom is not None and self.truth is not None:
-            dx = self.odom.pose.pose.position.x - self.truth.pose.pose.position.x
-            dy = self.odom.pose.pose.position.y - self.truth.pose.pose.position.y
-            err = f'  |odom-truth| {1000 * math.hypot(dx, dy):6.1f} mm'
-        return f'odom msgs {self.odom_count:6d}  awake [{self.awake}]{err}'
+        pose = ''
+        if self.odom is not None:
+            p = self.odom.pose.pose.position
+            pose = f'  odom x {p.x:+.3f} y {p.y:+.3f} m'
+        return f'odom msgs {self.odom_count:6d}{pose}  awake [{self.awake}]'
 
     def close(self) -> None:
         """Shut the private context down."""
@@ -132,11 +132,19 @@ def run(args: argparse.Namespace) -> int:
     nodes = build_graph(site, rig_file=args.rig, ekf_preset=args.preset,
                         scheduler_policy=args.policy)
     recorder = NodeSpec('bag_recorder', 'lsvls_bringup', 'recorder',
-                        'lsvls_bringup.recorder_node', parameters={'bag_path': str(bag_path)})
+                        'lsvls_bringup.recorder_node',
+                        parameters={'bag_path': str(bag_path), 'exclude': list(NOT_RECORDED)})
     try:
         graph = ProcessGraph([recorder] + nodes, params_dir=params_dir(),
-                             log_dir=out / f'logs_{stamp}', overrides=overrides)
+                             log_dir=out / f'logs_{stamp}', overrides=overrides,
+                             mode=args.mode)
     except ValueError as exc:
+        print(f'lsvls: error: {exc}', file=sys.stderr)
+        return 2
+    try:
+        for spec in graph.nodes:
+            spec.resolve_parameters(graph.params_dir, overrides.get(spec.name, ()))
+    except ConfigError as exc:
         print(f'lsvls: error: {exc}', file=sys.stderr)
         return 2
     print(f'lsvls: starting {len(graph.nodes)} nodes (ROS_DOMAIN_ID='
@@ -151,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
             dead = graph.failed()
             if dead or time.monotonic() - started > args.startup_timeout:
                 for node in dead:
-                    print(f'lsvls: node {node.spec.fqn} exited with code '
+                    print(f'lsvls: node {node.fqn} exited with code '
                           f'{node.process.returncode}:\n{graph.tail(node)}', file=sys.stderr)
                 if not dead:
                     print(f'lsvls: no /winder/odom after {args.startup_timeout:.0f} s',
@@ -171,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
             dead = graph.failed()
             if dead:
                 for node in dead:
-                    print(f'\nlsvls: node {node.spec.fqn} exited with code '
+                    print(f'\nlsvls: node {node.fqn} exited with code '
                           f'{node.process.returncode}:\n{graph.tail(node)}', file=sys.stderr)
                 code = 1
                 break

@@ -99,7 +99,7 @@ class BagRecorder(Node):
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m lsvls_bringup.recorder_node --ros-args -p bag_path:=...``."""
     return run_node(BagRecorder, executable='recorder', summary=__doc__.splitlines()[0],
-                    specs=PARAMETERS, argv=argv)
+                    specs=PARAMETERS, argv=argv, lean=True)
 
 
 if __name__ == '__main__':

@@ -128,10 +128,15 @@ class WiimoteDriverNode(Node):
 
     def __init__(self, *, namespace: str | None = None,
                  parameter_overrides: list[Parameter] | None = None,
-                 own_poll_timer: bool = True, **kwargs) -> None:
+                 own_poll_timer: bool = True, shared_truth: TruthBuffer | None = None,
+                 **kwargs) -> None:
         """Create the driver; ``own_poll_timer=False`` when a host calls ``poll`` instead.
 
-        Other keyword arguments (``cli_args``, ``context``, ...) go to ``rclpy.node.Node``.
+        ``shared_truth``: with ``truth_source`` topic, use this buffer (filled by another
+        driver of the same process) instead of subscribing to the ground truth again --
+        16 drivers in one process then deserialise each ground-truth message once, not 16
+        times. Other keyword arguments (``cli_args``, ``context``, ...) go to
+        ``rclpy.node.Node``.
         """
         super().__init__(NODE_NAME, namespace=namespace,
                          parameter_overrides=parameter_overrides, **kwargs)
@@ -150,10 +155,13 @@ class WiimoteDriverNode(Node):
         self.truth_buffer: TruthBuffer | None = None
         if p['truth_source'] == 'topic' and (p['backend'] == 'sim'
                                              or p['hid_device'] == 'fake'):
-            self.truth_buffer = TruthBuffer(self.site.markers,
-                                            max_extrapolation_s=p['truth_max_extrapolation_s'])
-            self.create_subscription(Odometry, GROUND_TRUTH_TOPIC, self._on_truth,
-                                     RELIABLE_QOS)
+            if shared_truth is not None:
+                self.truth_buffer = shared_truth
+            else:
+                self.truth_buffer = TruthBuffer(
+                    self.site.markers, max_extrapolation_s=p['truth_max_extrapolation_s'])
+                self.create_subscription(Odometry, GROUND_TRUTH_TOPIC, self._on_truth,
+                                         RELIABLE_QOS)
             truth = self.truth_buffer
         else:
             truth = ScriptedTruth(self.site.route, self.site.markers, p['scripted_epoch_s'])

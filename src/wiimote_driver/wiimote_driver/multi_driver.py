@@ -55,12 +55,13 @@ class MultiDriverHost(Node):
         executor = rclpy.get_global_executor()
         try:
             for cid in ids:
+                shared = self.drivers[0].truth_buffer if self.drivers else None
                 node = WiimoteDriverNode(
                     namespace=f'/camera_{cid:02d}',
                     parameter_overrides=[Parameter('camera_id', Parameter.Type.INTEGER, cid),
                                          Parameter('rig_file', Parameter.Type.STRING,
                                                    p['rig_file'])],
-                    own_poll_timer=False)
+                    own_poll_timer=False, shared_truth=shared)
                 self.drivers.append(node)
                 executor.add_node(node)
         except Exception:

@@ -77,8 +77,8 @@ SPECS = (
 class WinderControllerNode(Node):
     """Thin wrapper: parameters, messages and the service around ``WinderControllerCore``."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
         p = declare_parameters(self, SPECS)
         site = load_rig_parameter(p['rig_file'])
         route = site.route

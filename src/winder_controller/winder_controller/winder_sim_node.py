@@ -82,8 +82,8 @@ SPECS = (
 class WinderSimNode(Node):
     """Thin wrapper: parameters and messages around ``WinderPlant``."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
         p = declare_parameters(self, SPECS)
         site = load_rig_parameter(p['rig_file'])
         self._frame = site.frame_id
