@@ -202,7 +202,12 @@ def run(args: argparse.Namespace) -> int:
 def write_reports(bag_path: Path, site, out: Path) -> int:
     """Evaluate the bag (tuned and paper EKF) and write the report."""
     from lsvls_bringup.bag import open_bag
-    from lsvls_bringup.report import comparison_table, evaluate, goals_table, write_report
+    from lsvls_bringup.report import (
+        comparison_table,
+        evaluate,
+        offline_presets_section,
+        write_report,
+    )
 
     contents = open_bag(bag_path)
     try:
@@ -210,13 +215,7 @@ def write_reports(bag_path: Path, site, out: Path) -> int:
     except ValueError as exc:
         print(f'lsvls: cannot evaluate: {exc}', file=sys.stderr)
         return 1
-    extra = ''
-    if contents.by_topic('/winder/odom_paper'):
-        paper, *_ = evaluate(contents, site, odom_topic='/winder/odom_paper')
-        extra = ("## The paper's EKF noise preset on the same measurements "
-                 '(/winder/odom_paper)\n\n' + comparison_table(paper, 'paper preset, this run')
-                 + '\n\n' + goals_table(paper) + '\n\n'
-                 f'Position RMSE (xy): {1000 * paper.position_rmse_m:.2f} mm')
+    extra = offline_presets_section(contents, site)
     path = write_report(report, truth, est, sched, site, out, extra_sections=extra)
     print(comparison_table(report))
     print(f'\nlsvls: report {path}')

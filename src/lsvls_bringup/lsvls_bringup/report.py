@@ -124,12 +124,20 @@ class RunReport:
 
 def evaluate(contents: BagContents, site: Site, *, settle_s: float = 2.0,
              odom_topic: str = ODOM) -> tuple[RunReport, Series, Series, list]:
-    """Compute the report numbers; skips the first ``settle_s`` of odometry."""
-    truth_full, _ = odometry_series(contents, GROUND_TRUTH)
+    """Compute the report numbers of an odometry topic; skips the first ``settle_s``."""
     est_full, covs = odometry_series(contents, odom_topic)
+    return evaluate_series(contents, site, est_full, covs, settle_s=settle_s,
+                           label=odom_topic)
+
+
+def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: np.ndarray,
+                    *, settle_s: float = 2.0, label: str = ''
+                    ) -> tuple[RunReport, Series, Series, list]:
+    """Report numbers of any estimate series (with (N, 3, 3) x-y-theta covariances)."""
+    truth_full, _ = odometry_series(contents, GROUND_TRUTH)
     if truth_full.t.size < 2 or est_full.t.size < 2:
-        raise ValueError(f'{contents.path}: needs {GROUND_TRUTH} and {odom_topic} messages '
-                         f'(found {truth_full.t.size} and {est_full.t.size})')
+        raise ValueError(f'{contents.path}: needs {GROUND_TRUTH} and {label} data '
+                         f'(found {truth_full.t.size} and {est_full.t.size} samples)')
     t0 = max(truth_full.t[0], est_full.t[0]) + settle_s
     t1 = min(truth_full.t[-1], est_full.t[-1])
     keep = (est_full.t >= t0) & (est_full.t <= t1)
@@ -156,7 +164,7 @@ def evaluate(contents: BagContents, site: Site, *, settle_s: float = 2.0,
         lat = np.array([m.t_ns * 1e-9 - _stamp(m.decode()) for m in poses])
         latency['capture_to_pose_measured_mean'] = float(lat.mean() * 1e3)
         latency['capture_to_pose_measured_p95'] = float(np.percentile(lat, 95) * 1e3)
-    odoms = contents.by_topic(odom_topic)
+    odoms = contents.by_topic(ODOM)
     if odoms:
         lat = np.array([m.t_ns * 1e-9 - _stamp(m.decode()) for m in odoms[::10]])
         latency['odom_stamp_to_receipt_mean'] = float(lat.mean() * 1e3)
@@ -300,6 +308,59 @@ def comparison_table(report: RunReport, label: str = 'this run') -> str:
                      f'({m.anova_f_critical:.2f}) {verdict} |')
     lines.append('| lap period | 17.94 s | route parameter |')
     lines.append(f'| mean awake cameras | ≈2.7 of 16 (Fig. 6b) | {report.mean_awake:.2f} |')
+    return '\n'.join(lines)
+
+
+def offline_presets_section(contents: BagContents, site: Site) -> str:
+    """Markdown: the paper and the tuned EKF presets on the recorded /winder/markers.
+
+    Both filters see exactly the measurements the live filter saw (the EKF core run
+    offline, ``lsvls_bringup.offline``); estimates are the filtered states at the
+    measurement epochs. A live second filter is also possible (graph ``paper_ekf``,
+    topic /winder/odom_paper) and is reported when present.
+    """
+    from lsvls_bringup.offline import run_ekf_on_markers
+    from lsvls_ros.site import params_dir
+
+    if not contents.by_topic('/winder/markers'):
+        return ''
+    lines = ["## The paper's and the tuned EKF presets on the same measurements", '',
+             'The EKF core re-run offline over the recorded /winder/markers '
+             '(`python -m lsvls_bringup.offline BAG --source markers --preset paper|tuned`); '
+             'estimates are the filtered states at the measurement epochs.', '']
+    reports = {}
+    for preset in ('paper', 'tuned'):
+        result = run_ekf_on_markers(contents, site, preset, params_dir())
+        try:
+            reports[preset], *_ = evaluate_series(contents, site, result.estimate,
+                                                  result.covariances, label=preset)
+        except ValueError as exc:
+            lines.append(f'* {preset}: not evaluated ({exc})')
+    if len(reports) == 2:
+        paper, tuned = reports['paper'], reports['tuned']
+        lines += ['| quantity | paper (publication) | paper preset, this run | '
+                  'tuned preset, this run |', '|---|---|---|---|']
+        for name in SIGNALS:
+            lines.append(f'| mean relative error {name} (amplitude-normalised) | '
+                         f'{PAPER_MEAN_RELATIVE_ERROR_PCT[name]:.2f} % | '
+                         f'{paper.metrics[name].amplitude_relative_pct:.3f} % | '
+                         f'{tuned.metrics[name].amplitude_relative_pct:.3f} % |')
+        for name in SIGNALS:
+            lines.append(f'| RMSE {name} [{UNITS[name]}] | – | '
+                         f'{paper.metrics[name].rmse:.4g} | {tuned.metrics[name].rmse:.4g} |')
+        for name in SIGNALS:
+            p_m, t_m = paper.metrics[name], tuned.metrics[name]
+            lines.append(f'| ANOVA F {name} (critical {t_m.anova_f_critical:.2f}) | '
+                         f'{PAPER_ANOVA_F[name]:.3g} | {p_m.anova_f:.3g} | {t_m.anova_f:.3g} |')
+        lines.append(f'| position RMSE (xy) | – | {1000 * paper.position_rmse_m:.2f} mm | '
+                     f'{1000 * tuned.position_rmse_m:.2f} mm |')
+        lines.append(f'| NEES (x, y, θ), mean | – | {paper.nees_mean:.2f} | '
+                     f'{tuned.nees_mean:.2f} |')
+        lines += ['', 'Goals checked on the paper preset:', '', goals_table(paper)]
+    if contents.by_topic('/winder/odom_paper'):
+        live, *_ = evaluate(contents, site, odom_topic='/winder/odom_paper')
+        lines += ['', '### Live paper-preset filter (/winder/odom_paper)', '',
+                  comparison_table(live, 'paper preset, live')]
     return '\n'.join(lines)
 
 

@@ -1,0 +1,201 @@
+"""Offline mode: the core pipeline over a recorded bag, without DDS, as fast as the CPU allows.
+
+Two sources:
+
+* ``markers`` -- the triangulated markers recorded on /winder/markers go through the EKF
+  core (``ekf_tracker.filter.WinderEkf``) with a chosen noise preset: the paper's and
+  the tuned filter compared on exactly the same measurements.
+* ``blobs`` -- the recorded camera frames (/camera_NN/blobs, with the awake set from
+  /camera_NN/enable) go through the synchroniser, the triangulator and the EKF cores
+  (``triangulation.sync``, ``triangulation.triangulate``, ``ekf_tracker.filter``): the
+  whole estimator re-run on recorded pixels.
+
+Estimates are the filtered states at the measurement epochs; the truth is the bag's
+/winder/ground_truth. ``python -m lsvls_bringup.offline BAG --source blobs --preset tuned``
+prints the metrics and the time per frame set.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import math
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from lsvls_bringup.bag import BagContents, open_bag
+from lsvls_bringup.evaluation import Series
+from lsvls_bringup.graph import NodeSpec
+from lsvls_core.markers import wrap_angle
+from lsvls_core.rig import Site
+
+PRESET_FILES = {'tuned': ('ekf_tracker.yaml', 'ekf_tuned.yaml'),
+                'paper': ('ekf_tracker.yaml', 'ekf_paper.yaml')}
+
+
+def ekf_config(site: Site, preset: str, params_dir: Path):
+    """The EKF configuration the ekf_tracker node would run with this preset's files."""
+    from ekf_tracker.ekf_node import config_from_params, SPECS
+
+    spec = NodeSpec('ekf_tracker', 'ekf_tracker', 'ekf_tracker', 'ekf_tracker.ekf_node',
+                    params_files=PRESET_FILES[preset])
+    values = {s.name: s.default for s in SPECS}
+    values.update(spec.resolve_parameters(params_dir))
+    return config_from_params(values, site.markers)
+
+
+@dataclass
+class OfflineResult:
+    """Filtered estimates at the measurement epochs and what it cost."""
+
+    estimate: Series
+    covariances: np.ndarray        # (N, 3, 3) over x, y, theta
+    measurements: int
+    frame_sets: int
+    cpu_s: float
+    counters: dict
+
+
+def _series(rows: list[tuple]) -> tuple[Series, np.ndarray]:
+    if not rows:
+        empty = np.zeros(0)
+        return Series(empty, empty, empty, empty, empty, empty, empty), np.zeros((0, 3, 3))
+    t = np.array([r[0] for r in rows])
+    s = np.array([r[1] for r in rows])
+    p = np.array([r[2] for r in rows])
+    est = Series(t=t, x=s[:, 0], y=s[:, 1], theta=wrap_angle(s[:, 3]), v_x=s[:, 4],
+                 v_y=s[:, 5], w=s[:, 7])
+    return est, p[:, [0, 1, 3]][:, :, [0, 1, 3]]
+
+
+def recorded_markers(contents: BagContents) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """(stamp s, markers (3, 3), covariances (3, 3, 3)) of every /winder/markers message."""
+    from ekf_tracker.conversions import markers_from_cloud
+
+    out = []
+    for msg in contents.by_topic('/winder/markers'):
+        out.append(markers_from_cloud(msg.decode()))
+    out.sort(key=lambda m: m[0])
+    return out
+
+
+def run_ekf_on_markers(contents: BagContents, site: Site, preset: str,
+                       params_dir: Path) -> OfflineResult:
+    """The EKF core over the recorded markers."""
+    from ekf_tracker.filter import WinderEkf
+
+    ekf = WinderEkf(ekf_config(site, preset, params_dir))
+    rows = []
+    measurements = recorded_markers(contents)
+    start = time.process_time()
+    for stamp, markers, covs in measurements:
+        outcome = ekf.update_markers(stamp, markers, covs)
+        if ekf.initialised and outcome in ('applied', 'initialised', 'replayed'):
+            rows.append((stamp, ekf.state, ekf.covariance))
+    cpu = time.process_time() - start
+    est, covs = _series(rows)
+    return OfflineResult(est, covs, len(measurements), 0, cpu, dict(ekf.counters))
+
+
+def camera_frames(contents: BagContents) -> list[tuple[int, str, int, object]]:
+    """(receive ns, kind 'blobs'/'enable', camera id, decoded message) in receive order."""
+    out = []
+    for msg in contents.messages:
+        parts = msg.topic.strip('/').split('/')
+        if len(parts) != 2 or not parts[0].startswith('camera_') or parts[1] not in (
+                'blobs', 'enable'):
+            continue
+        try:
+            cid = int(parts[0][len('camera_'):])
+        except ValueError:
+            continue
+        out.append((msg.t_ns, parts[1], cid, msg))
+    return out
+
+
+def run_pipeline_on_blobs(contents: BagContents, site: Site, preset: str,
+                          params_dir: Path) -> OfflineResult:
+    """Synchroniser + triangulator + EKF cores over the recorded camera frames."""
+    from ekf_tracker.filter import WinderEkf
+    from triangulation.sync import FrameSynchroniser
+    from triangulation.triangulate import Triangulator
+
+    sync = FrameSynchroniser(site.camera_ids)
+    tri = Triangulator(site)
+    ekf = WinderEkf(ekf_config(site, preset, params_dir))
+    rows = []
+    sets = measurements = 0
+    start = time.process_time()
+    for t_ns, kind, cid, msg in camera_frames(contents):
+        decoded = msg.decode()
+        if kind == 'enable':
+            sync.set_camera_awake(cid, bool(decoded.data))
+            continue
+        stamp = decoded.header.stamp.sec + decoded.header.stamp.nanosec * 1e-9
+        blobs = np.array([[p.x, p.y, p.z] for p in decoded.polygon.points],
+                         dtype=float).reshape(-1, 3)
+        for frame_set in sync.push(cid, stamp, blobs, receive_time=t_ns * 1e-9):
+            sets += 1
+            result = tri.solve(frame_set)
+            if result is None:
+                continue
+            measurements += 1
+            outcome = ekf.update_markers(result.stamp, result.markers,
+                                         result.marker_covariances)
+            if ekf.initialised and outcome in ('applied', 'initialised', 'replayed'):
+                rows.append((result.stamp, ekf.state, ekf.covariance))
+    cpu = time.process_time() - start
+    est, covs = _series(rows)
+    counters = {**{f'sync_{k}': v for k, v in sync.counters.items()},
+                **{f'tri_{k}': v for k, v in tri.counters.items()},
+                **{f'ekf_{k}': v for k, v in ekf.counters.items()}}
+    return OfflineResult(est, covs, measurements, sets, cpu, counters)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('bag', type=Path)
+    parser.add_argument('--source', choices=('markers', 'blobs'), default='blobs')
+    parser.add_argument('--preset', choices=('tuned', 'paper'), default='tuned')
+    parser.add_argument('--rig', default='', help='rig file (default params/rig.yaml)')
+    parser.add_argument('--settle', type=float, default=2.0,
+                        help='seconds skipped at the start (default 2)')
+    args = parser.parse_args(argv)
+    from lsvls_bringup.evaluation import all_metrics, errors
+    from lsvls_bringup.report import odometry_series
+    from lsvls_core.rig import load_site
+    from lsvls_ros.site import default_rig_file, params_dir
+
+    site = load_site(args.rig or default_rig_file())
+    contents = open_bag(args.bag)
+    if contents.truncated:
+        print(f'warning: truncated bag: {contents.problem}', file=sys.stderr)
+    runner = run_pipeline_on_blobs if args.source == 'blobs' else run_ekf_on_markers
+    result = runner(contents, site, args.preset, params_dir())
+    truth_full, _ = odometry_series(contents, '/winder/ground_truth')
+    if result.estimate.t.size < 2 or truth_full.t.size < 2:
+        print('error: not enough estimates or ground truth in the bag', file=sys.stderr)
+        return 2
+    t0 = max(result.estimate.t[0], truth_full.t[0]) + args.settle
+    est = result.estimate.window(t0, min(result.estimate.t[-1], truth_full.t[-1]))
+    truth = truth_full.interpolate(est.t)
+    metrics = all_metrics(truth, est)
+    pos = np.hypot(errors(truth, est, 'x'), errors(truth, est, 'y'))
+    print(f'{args.source} -> {args.preset} EKF: {result.measurements} measurements, '
+          f'{result.frame_sets} frame sets, {result.cpu_s:.2f} s CPU '
+          f'({1e6 * result.cpu_s / max(1, result.frame_sets or result.measurements):.0f} '
+          f'us per {"set" if result.frame_sets else "measurement"})')
+    print(f'position RMSE {1000 * math.sqrt(np.mean(pos ** 2)):.2f} mm')
+    for name, m in metrics.items():
+        print(f'  {name:6s} RMSE {m.rmse:.4g}  mean rel. (amplitude) '
+              f'{m.amplitude_relative_pct:.3f} %  ANOVA F {m.anova_f:.3g} '
+              f'({"pass" if m.anova_passes else "FAIL"})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
