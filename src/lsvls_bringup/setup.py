@@ -30,6 +30,8 @@ setup(
             'player = lsvls_bringup.player_node:main',
             'report = lsvls_bringup.report:main',
             'offline = lsvls_bringup.offline:main',
+            'visualization = lsvls_bringup.visualization_node:main',
+            'container = lsvls_bringup.container:main',
         ],
     },
 )

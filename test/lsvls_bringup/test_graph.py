@@ -70,7 +70,8 @@ def test_colcon_build_installs_executables(tmp_path):
         'ekf_tracker': ['ekf_tracker'],
         'camera_scheduler': ['camera_scheduler'],
         'winder_controller': ['winder_controller', 'winder_sim'],
-        'lsvls_bringup': ['lsvls', 'recorder', 'player', 'report', 'offline'],
+        'lsvls_bringup': ['lsvls', 'recorder', 'player', 'report', 'offline', 'visualization',
+                          'container'],
     }
     for package, executables in expected.items():
         for exe in executables:

@@ -116,4 +116,8 @@ def generate_launch_description():
              parameters=[_parameters(['winder_controller.yaml'], ['/**', '/**/winder_controller', '/winder_controller', 'winder_controller']),
                          {}],
              remappings=[], output='screen'),
+        Node(package='lsvls_bringup', executable='visualization', name='lsvls_visualization', namespace='',
+             parameters=[_parameters([], ['/**', '/**/lsvls_visualization', '/lsvls_visualization', 'lsvls_visualization']),
+                         {}],
+             remappings=[], output='screen'),
     ])

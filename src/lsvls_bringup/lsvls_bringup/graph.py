@@ -194,6 +194,10 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                  parameters=dict(common),
                  node_class='winder_controller.controller_node:WinderControllerNode',
                  group='control'),
+        NodeSpec('lsvls_visualization', 'lsvls_bringup', 'visualization',
+                 'lsvls_bringup.visualization_node', parameters=dict(common),
+                 node_class='lsvls_bringup.visualization_node:VisualizationNode',
+                 group='plant'),
     ]
     return nodes
 
