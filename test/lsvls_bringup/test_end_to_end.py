@@ -1,0 +1,101 @@
+"""The main job end to end: one lap of the whole graph, the report's goals, the bag, replay."""
+
+import json
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+from mcap.reader import make_reader
+import pytest
+from rosbags.rosbag2 import Reader
+
+from lsvls_bringup.bag import open_bag
+from lsvls_bringup.replay import compare_odometry, replay
+from lsvls_bringup.report import evaluate, GOAL_POSITION_RMSE_M, GOAL_RELATIVE_ERROR_PCT
+from lsvls_core.rig import load_site
+from lsvls_ros.site import default_rig_file
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp('e2e')
+    result = subprocess.run(
+        [sys.executable, '-m', 'lsvls_bringup.main', '--laps', '1', '--out', str(out),
+         '--quiet'], capture_output=True, text=True, timeout=900, env=os.environ)
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    bag = next(out.glob('bag_*'))
+    return out, bag, result.stdout
+
+
+def test_report_meets_the_goals(run):
+    out, _, stdout = run
+    assert 'lsvls: report' in stdout
+    assert (out / 'report' / 'report.md').is_file()
+    for fig in ('fig6b_camera_schedule.png', 'fig7_truth_vs_estimate.png',
+                'fig8_relative_errors.png', 'top_view.png'):
+        assert (out / 'report' / fig).stat().st_size > 10_000
+    report = json.loads((out / 'report' / 'report.json').read_text())
+    for name, bound in GOAL_RELATIVE_ERROR_PCT.items():
+        assert report['metrics'][name]['amplitude_relative_pct'] < bound, name
+        assert report['metrics'][name]['anova_passes'], name
+    assert report['position_rmse_m'] <= GOAL_POSITION_RMSE_M
+    assert report['coverage_fraction'] == 1.0
+    assert 2.0 <= report['mean_awake'] <= 4.0
+
+
+def test_bag_reads_with_rosbags_and_mcap(run):
+    _, bag, _ = run
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        total = reader.message_count
+    assert counts['/winder/odom'] > 1000 and counts['/winder/ground_truth'] > 1000
+    assert any(t.endswith('/blobs') for t in counts)
+    with open(next(bag.glob('*.mcap')), 'rb') as f:
+        assert sum(1 for _ in make_reader(f).iter_messages()) == total
+
+
+def test_replay_reproduces_the_odometry(run, tmp_path):
+    _, bag, _ = run
+    new_bag, code = replay(bag, tmp_path)
+    assert code == 0
+    cmp = compare_odometry(open_bag(bag), open_bag(new_bag))
+    assert cmp.samples > 1000
+    assert cmp.position_rms_m < 0.003
+
+
+def test_truncated_bag_is_reported_and_still_evaluates(run, tmp_path):
+    _, bag, _ = run
+    cut = tmp_path / 'cut'
+    shutil.copytree(bag, cut)
+    (cut / 'metadata.yaml').unlink()
+    mcap = next(cut.glob('*.mcap'))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: int(len(data) * 0.7)])
+    contents = open_bag(cut)
+    assert contents.truncated and 'metadata.yaml missing' in contents.problem
+    report, *_ = evaluate(contents, load_site(default_rig_file()))
+    assert report.truncated and report.samples > 500
+    from lsvls_bringup.report import main as report_main
+    assert report_main([str(cut), '--out', str(tmp_path / 'report')]) == 0
+    assert 'Truncated bag' in (tmp_path / 'report' / 'report.md').read_text()
+
+
+def test_main_job_help_and_bad_arguments(tmp_path):
+    assert subprocess.run([sys.executable, '-m', 'lsvls_bringup.main', '--help'],
+                          capture_output=True).returncode == 0
+    bad = subprocess.run([sys.executable, '-m', 'lsvls_bringup.main', '--laps', 'nan'],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and 'laps' in bad.stderr
+    missing = subprocess.run([sys.executable, '-m', 'lsvls_bringup.main', '--params-file',
+                              'ekf_tracker=/nonexistent.yaml', '--out', str(tmp_path)],
+                             capture_output=True, text=True)
+    assert missing.returncode == 2 and 'no such file' in missing.stderr
+    bad_rig = Path(tmp_path) / 'rig.yaml'
+    bad_rig.write_text('lsvls_rig: {cameras: [{id: 1, fx: -1}]}\n')
+    rig = subprocess.run([sys.executable, '-m', 'lsvls_bringup.main', '--rig', str(bad_rig),
+                          '--out', str(tmp_path)], capture_output=True, text=True)
+    assert rig.returncode == 2 and str(bad_rig) in rig.stderr
