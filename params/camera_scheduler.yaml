@@ -32,6 +32,8 @@ camera_scheduler:
     wake_margin_px: 10.0
     # [px, range [-500.0, 500.0]] an awake camera stays while the markers may be this far inside its image
     sleep_margin_px: 0.0
+    # [px, range [0.0, 500.0]] an awake camera is blamed for missing frames only while the markers are surely this far inside its image
+    fail_margin_px: 60.0
     # [s, range [0.0, 60.0]] minimum on-time of a woken camera
     min_on_s: 0.5
     # [s, range [0.0, 60.0]] a camera switched off is not woken again for the footprint/sector before

@@ -109,6 +109,7 @@ class SchedulerConfig:
     k_sigma: float = 3.0
     wake_margin_px: float = 10.0
     sleep_margin_px: float = 0.0
+    fail_margin_px: float = 60.0
     min_on_s: float = 0.5
     min_off_s: float = 1.0
     min_cameras: int = 2
@@ -472,8 +473,11 @@ class CameraScheduler:
                     reasons[cid] = (f'camera_{cid:02d} failed: no frame {t - cam.wake_t:.2f} s '
                                     f'after the wake command')
                 continue
+            # Only a camera whose markers are surely well inside its image (the must
+            # clearance >= fail_margin_px) is blamed: near an edge a lagging estimate
+            # would otherwise fail a healthy camera (seen on a loaded 2-core machine).
             expected = (cam.enabled and t >= cam.t_on + self.horizon(cid)
-                        and clear_now[i] >= cfg.wake_margin_px)
+                        and clear_now[i] >= cfg.fail_margin_px)
             if not expected:
                 cam.expect_start = None
                 continue

@@ -64,6 +64,9 @@ SPECS = (
     ParamSpec('sleep_margin_px', _C.sleep_margin_px,
               'an awake camera stays while the markers may be this far inside its image',
               'px', -500.0, 500.0),
+    ParamSpec('fail_margin_px', _C.fail_margin_px,
+              'an awake camera is blamed for missing frames only while the markers are '
+              'surely this far inside its image', 'px', 0.0, 500.0),
     ParamSpec('min_on_s', _C.min_on_s, 'minimum on-time of a woken camera', 's', 0.0, 60.0),
     ParamSpec('min_off_s', _C.min_off_s,
               'a camera switched off is not woken again for the footprint/sector before',

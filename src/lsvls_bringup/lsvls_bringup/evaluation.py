@@ -30,6 +30,12 @@ from lsvls_core.markers import wrap_angle
 SIGNALS = ('x', 'y', 'theta', 'v_x', 'v_y', 'w')
 UNITS = {'x': 'm', 'y': 'm', 'theta': 'rad', 'v_x': 'm/s', 'v_y': 'm/s', 'w': 'rad/s'}
 
+#: Seconds of odometry skipped before evaluating: the winder starts at rest and the
+#: controller drives it onto the route and up to speed; in the measured runs the yaw
+#: rate settles within about 6 s (docs in the README, "Evaluation"). The paper evaluates
+#: the winding itself, the constant-speed circling.
+SETTLE_S = 6.0
+
 #: The paper's numbers (section 4.2 and Table 1).
 PAPER_MEAN_RELATIVE_ERROR_PCT = {'x': 3.65, 'y': 2.65, 'theta': 1.31, 'v_x': 18.96,
                                  'v_y': 13.27, 'w': 29.13}

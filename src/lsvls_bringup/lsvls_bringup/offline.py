@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from lsvls_bringup.bag import BagContents, open_bag
-from lsvls_bringup.evaluation import Series
+from lsvls_bringup.evaluation import Series, SETTLE_S
 from lsvls_bringup.graph import NodeSpec
 from lsvls_core.markers import wrap_angle
 from lsvls_core.rig import Site
@@ -162,8 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--source', choices=('markers', 'blobs'), default='blobs')
     parser.add_argument('--preset', choices=('tuned', 'paper'), default='tuned')
     parser.add_argument('--rig', default='', help='rig file (default params/rig.yaml)')
-    parser.add_argument('--settle', type=float, default=2.0,
-                        help='seconds skipped at the start (default 2)')
+    parser.add_argument('--settle', type=float, default=SETTLE_S,
+                        help=f'seconds skipped at the start (default {SETTLE_S})')
     args = parser.parse_args(argv)
     from lsvls_bringup.evaluation import all_metrics, errors
     from lsvls_bringup.report import odometry_series

@@ -28,6 +28,7 @@ from lsvls_bringup.evaluation import (
     PAPER_ANOVA_F_CRITICAL,
     PAPER_MEAN_RELATIVE_ERROR_PCT,
     Series,
+    SETTLE_S,
     SignalMetrics,
     SIGNALS,
     UNITS,
@@ -122,7 +123,7 @@ class RunReport:
         return out
 
 
-def evaluate(contents: BagContents, site: Site, *, settle_s: float = 2.0,
+def evaluate(contents: BagContents, site: Site, *, settle_s: float = SETTLE_S,
              odom_topic: str = ODOM) -> tuple[RunReport, Series, Series, list]:
     """Compute the report numbers of an odometry topic; skips the first ``settle_s``."""
     est_full, covs = odometry_series(contents, odom_topic)
@@ -131,7 +132,7 @@ def evaluate(contents: BagContents, site: Site, *, settle_s: float = 2.0,
 
 
 def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: np.ndarray,
-                    *, settle_s: float = 2.0, label: str = ''
+                    *, settle_s: float = SETTLE_S, label: str = ''
                     ) -> tuple[RunReport, Series, Series, list]:
     """Report numbers of any estimate series (with (N, 3, 3) x-y-theta covariances)."""
     truth_full, _ = odometry_series(contents, GROUND_TRUTH)
@@ -420,8 +421,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('bag', type=Path, help='rosbag2 directory (MCAP)')
     parser.add_argument('--out', type=Path, default=Path('out/report'), help='output dir')
     parser.add_argument('--rig', default='', help='rig file (default params/rig.yaml)')
-    parser.add_argument('--settle', type=float, default=2.0,
-                        help='seconds of odometry skipped at the start (default 2)')
+    parser.add_argument('--settle', type=float, default=SETTLE_S,
+                        help=f'seconds of odometry skipped at the start (default {SETTLE_S})')
     args = parser.parse_args(argv)
     from lsvls_ros.site import default_rig_file
     site = load_site(args.rig or default_rig_file())
