@@ -41,6 +41,9 @@ ekf_tracker:
     r_marker: 2.5e-5
     # chi-square gate probability; 1.0 = no gating [-], range 0.5 .. 1.0
     gate_probability: 0.9999
+    # factor on each measurement's own covariance (use_measurement_covariance) [-], range 0.001
+    # .. 1000.0
+    measurement_cov_scale: 1.0
     # this many gated measurements in a row re-initialise the filter (a jump) [-], range 1 ..
     # 100000
     max_consecutive_gated: 25

@@ -68,6 +68,9 @@ SPECS = (
               'mode)', 'm^2', 1e-12, 1.0, read_only=True),
     ParamSpec('gate_probability', _TUNED.gate_probability, 'chi-square gate probability; 1.0 '
               '= no gating', '-', 0.5, 1.0, read_only=True),
+    ParamSpec('measurement_cov_scale', _TUNED.measurement_cov_scale, 'factor on each '
+              "measurement's own covariance (use_measurement_covariance)", '-', 1e-3, 1e3,
+              read_only=True),
     ParamSpec('max_consecutive_gated', _TUNED.max_consecutive_gated, 'this many gated '
               'measurements in a row re-initialise the filter (a jump)', '-', 1, 100000,
               read_only=True),

@@ -107,6 +107,10 @@ class EkfConfig:
     history_s : late measurements up to this age are applied at their stamp.
     backwards_reset_s : a stamp this much before the filter time restarts it.
     init_max_interval_s : the two initialising fixes must be closer than this.
+    measurement_cov_scale : factor on each measurement's own covariance (with
+        ``use_measurement_covariance``): consecutive frame sets share frames and their
+        interpolated pixels, so their errors are correlated, which a per-set covariance
+        cannot say; a factor > 1 keeps the gate from rejecting good fixes in the loop.
     init_sigma_acc, init_sigma_jerk : (4,) prior sigmas of acceleration (m/s^2,
         rad/s^2) and jerk (m/s^3, rad/s^3) at initialisation.
     min_variance : floor of measurement variances (m^2), guards against R = 0.
@@ -120,6 +124,7 @@ class EkfConfig:
     r_pose: tuple[float, ...] = PAPER_R_POSE
     r_marker: float = 0.005 ** 2
     gate_probability: float = 0.9999
+    measurement_cov_scale: float = 1.0
     max_consecutive_gated: int = 25
     max_gap_s: float = 1.0
     history_s: float = 0.3
@@ -139,6 +144,8 @@ class EkfConfig:
             values = getattr(self, name)
             if len(values) != size or not all(math.isfinite(v) and v >= 0 for v in values):
                 raise ValueError(f'ekf: {name} must be {size} finite values >= 0, got {values!r}')
+        if not (math.isfinite(self.measurement_cov_scale) and self.measurement_cov_scale > 0):
+            raise ValueError('ekf: measurement_cov_scale must be positive')
         if not 0.0 < self.gate_probability <= 1.0:
             raise ValueError('ekf: gate_probability must be in (0, 1]')
         for name in ('max_gap_s', 'history_s', 'backwards_reset_s', 'init_max_interval_s',
@@ -377,7 +384,7 @@ class WinderEkf:
         if self.config.use_measurement_covariance:
             if checked is None:
                 return None
-            r = checked + self._floor4
+            r = checked * self.config.measurement_cov_scale + self._floor4
         else:
             r = self._r_pose_fixed
         return _Measurement(float(t), 'pose', pose, r)
@@ -399,7 +406,7 @@ class WinderEkf:
         if self.config.use_measurement_covariance:
             if covs is None:
                 return None
-            r += self._floor9
+            r = r * self.config.measurement_cov_scale + self._floor9
         else:
             r = self._r_marker_fixed
         # a degenerate layout (p3 on P) cannot give a heading

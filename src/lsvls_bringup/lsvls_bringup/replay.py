@@ -37,6 +37,7 @@ class OdomComparison:
     position_rms_m: float
     position_max_m: float
     yaw_rms_rad: float
+    position_median_m: float = math.nan
 
 
 def compare_odometry(recorded: BagContents, replayed: BagContents, *,
@@ -55,7 +56,7 @@ def compare_odometry(recorded: BagContents, replayed: BagContents, *,
     d = np.hypot(bi.x - a.x, bi.y - a.y)
     dyaw = wrap_angle(bi.theta - a.theta)
     return OdomComparison(int(a.t.size), float(np.sqrt(np.mean(d ** 2))), float(d.max()),
-                          float(np.sqrt(np.mean(dyaw ** 2))))
+                          float(np.sqrt(np.mean(dyaw ** 2))), float(np.median(d)))
 
 
 def replay(bag: Path, out: Path, *, rig: str = '', rate: float = 1.0,
@@ -130,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         return code
     cmp = compare_odometry(open_bag(args.bag), open_bag(new_bag))
     print(f'replay: {cmp.samples} odometry samples compared; position difference RMS '
-          f'{1000 * cmp.position_rms_m:.2f} mm (max {1000 * cmp.position_max_m:.2f} mm), '
+          f'{1000 * cmp.position_rms_m:.2f} mm (median {1000 * cmp.position_median_m:.2f} mm, '
+          f'max {1000 * cmp.position_max_m:.2f} mm), '
           f'yaw RMS {1000 * cmp.yaw_rms_rad:.2f} mrad; new bag {new_bag}')
     return 0
 
