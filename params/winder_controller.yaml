@@ -21,11 +21,11 @@ winder_controller:
     # [m/s] speed while driving onto the route (0 = route speed), range [0, 20], read-only
     approach_speed: 0.0
     # [m/s^2] acceleration limit of the command, range [0.01, 100], read-only
-    max_acceleration: 0.5
+    max_acceleration: 0.25
     # [rad/s] yaw-rate limit of the command, range [0.01, 20], read-only
     max_yaw_rate: 1.0
     # [rad/s^2] yaw-acceleration limit of the command, range [0.01, 1000], read-only
-    max_yaw_acceleration: 2.0
+    max_yaw_acceleration: 0.5
     # [m] bicycle-model wheelbase for the steering angle, range [0.01, 20], read-only
     wheelbase: 0.5
     # [rad] steering-angle limit (|w| <= |v| tan(d)/L), range [0.01, 1.5], read-only

@@ -51,11 +51,13 @@ SPECS = (
               read_only=True),
     ParamSpec('approach_speed', 0.0, 'speed while driving onto the route (0 = route speed)',
               'm/s', 0.0, 20.0, read_only=True),
-    ParamSpec('max_acceleration', 0.5, 'acceleration limit of the command', 'm/s^2', 0.01,
+    # 0.25 m/s^2 and 0.5 rad/s^2: gentle enough for the EKF's constant-jerk model to follow
+    # the start and the steering corrections (measured in the full graph, README).
+    ParamSpec('max_acceleration', 0.25, 'acceleration limit of the command', 'm/s^2', 0.01,
               100.0, read_only=True),
     ParamSpec('max_yaw_rate', 1.0, 'yaw-rate limit of the command', 'rad/s', 0.01, 20.0,
               read_only=True),
-    ParamSpec('max_yaw_acceleration', 2.0, 'yaw-acceleration limit of the command',
+    ParamSpec('max_yaw_acceleration', 0.5, 'yaw-acceleration limit of the command',
               'rad/s^2', 0.01, 1000.0, read_only=True),
     ParamSpec('wheelbase', 0.5, 'bicycle-model wheelbase for the steering angle', 'm', 0.01,
               20.0, read_only=True),
