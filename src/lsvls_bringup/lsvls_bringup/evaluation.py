@@ -14,7 +14,11 @@ Relative-error definitions (both reported):
   crossings the ratio is meaningless); the skipped fraction is reported.
 
 ANOVA: one-way, two groups (truth, estimate), as in the paper's Table 1:
-F from ``scipy.stats.f_oneway`` and the critical value F(1 - alpha; 1, 2n - 2).
+F from ``scipy.stats.f_oneway`` and the critical value F(1 - alpha; 1, 2n - 2). F grows
+with the number of samples n for the same bias, so the verdict depends on n. The paper's
+critical value 6.69 is F(0.99; 1, 2n - 2) for n of about 250 per group; to make the test
+comparable, the verdict uses ``ANOVA_SAMPLES`` = 250 evenly spaced samples of the
+evaluated window, and the F over all samples (100 Hz) is reported beside it.
 """
 
 from __future__ import annotations
@@ -28,6 +32,9 @@ from scipy import stats
 from lsvls_core.markers import wrap_angle
 
 SIGNALS = ('x', 'y', 'theta', 'v_x', 'v_y', 'w')
+
+#: Samples per group of the ANOVA verdict (the paper's critical value 6.69 <-> n ~ 250).
+ANOVA_SAMPLES = 250
 UNITS = {'x': 'm', 'y': 'm', 'theta': 'rad', 'v_x': 'm/s', 'v_y': 'm/s', 'w': 'rad/s'}
 
 #: Seconds of odometry skipped before evaluating: the winder starts at rest and the
@@ -87,6 +94,8 @@ class SignalMetrics:
     anova_f: float
     anova_f_critical: float
     anova_p: float
+    anova_f_all_samples: float = math.nan
+    anova_f_critical_all_samples: float = math.nan
 
     @property
     def anova_passes(self) -> bool:
@@ -101,7 +110,8 @@ def errors(truth: Series, estimate: Series, name: str) -> np.ndarray:
 
 
 def signal_metrics(truth: Series, estimate: Series, name: str, *, alpha: float = 0.01,
-                   zero_rule: float = 0.05) -> SignalMetrics:
+                   zero_rule: float = 0.05, anova_samples: int = ANOVA_SAMPLES
+                   ) -> SignalMetrics:
     """Metrics for one signal; truth and estimate sampled at the same times."""
     err = errors(truth, estimate, name)
     true = truth.signal(name)
@@ -112,14 +122,19 @@ def signal_metrics(truth: Series, estimate: Series, name: str, *, alpha: float =
         else math.nan
     # ANOVA on the pair (truth, estimate); theta compared on a common unwrapped branch.
     est = true + err
-    f_value, p_value = stats.f_oneway(true, est)
-    n = true.size
+    f_all, _ = stats.f_oneway(true, est)
+    n_all = true.size
+    f_crit_all = float(stats.f.ppf(1.0 - alpha, 1, 2 * n_all - 2)) if n_all > 1 else math.nan
+    pick = np.unique(np.linspace(0, n_all - 1, min(n_all, anova_samples)).round().astype(int))
+    f_value, p_value = stats.f_oneway(true[pick], est[pick])
+    n = pick.size
     f_crit = float(stats.f.ppf(1.0 - alpha, 1, 2 * n - 2)) if n > 1 else math.nan
     return SignalMetrics(
         name=name, rmse=float(np.sqrt(np.mean(err ** 2))), mean_abs_error=float(abs_err.mean()),
         bias=float(err.mean()), amplitude_relative_pct=float(abs_err.mean() / peak * 100.0),
         pointwise_relative_pct=pointwise, pointwise_skipped_fraction=float(1.0 - keep.mean()),
-        anova_f=float(f_value), anova_f_critical=f_crit, anova_p=float(p_value))
+        anova_f=float(f_value), anova_f_critical=f_crit, anova_p=float(p_value),
+        anova_f_all_samples=float(f_all), anova_f_critical_all_samples=f_crit_all)
 
 
 def all_metrics(truth: Series, estimate: Series, **kwargs) -> dict[str, SignalMetrics]:

@@ -306,7 +306,8 @@ def comparison_table(report: RunReport, label: str = 'this run') -> str:
         paper_verdict = 'pass' if PAPER_ANOVA_F[name] < PAPER_ANOVA_F_CRITICAL else 'FAIL'
         lines.append(f'| ANOVA F {name} (critical) | {PAPER_ANOVA_F[name]:.3g} '
                      f'({PAPER_ANOVA_F_CRITICAL}) {paper_verdict} | {m.anova_f:.3g} '
-                     f'({m.anova_f_critical:.2f}) {verdict} |')
+                     f'({m.anova_f_critical:.2f}) {verdict}; all {report.samples} samples: '
+                     f'{m.anova_f_all_samples:.3g} ({m.anova_f_critical_all_samples:.2f}) |')
     lines.append('| lap period | 17.94 s | route parameter |')
     lines.append(f'| mean awake cameras | ≈2.7 of 16 (Fig. 6b) | {report.mean_awake:.2f} |')
     return '\n'.join(lines)
@@ -402,7 +403,10 @@ def write_report(report: RunReport, truth: Series, est: Series, sched: list, sit
            '* pointwise relative error = mean |e(t)| / |truth(t)| × 100 %, skipping samples with '
            '|truth(t)| < 5 % of max |truth| (zero crossings);',
            '* θ errors wrapped to (−π, π]; velocities in the world frame;',
-           '* ANOVA: one-way, groups truth and estimate, α = 0.01, critical F(0.99; 1, 2n − 2).',
+           '* ANOVA: one-way, groups truth and estimate, α = 0.01, critical F(0.99; 1, 2n − 2); '
+           "the verdict uses 250 evenly spaced samples (the paper's critical value 6.69 is "
+           'F(0.99; 1, 2n − 2) for n ≈ 250), the F of all samples is listed beside it;',
+           '* evaluation starts 6 s after the first odometry (the start from rest).',
            '', '## Figures', '']
     md += [f'![{name}]({name})' for name in figures]
     md += ['', '## Messages in the bag', '', '| topic | messages |', '|---|---|']
