@@ -29,7 +29,7 @@ test: install lint
 	$(PY) -m pytest test
 
 bench: install
-	$(PY) -m pytest test/benchmarks --benchmark-only -p no:cacheprovider
+	$(PY) -m pytest test/benchmarks --benchmark-enable --benchmark-only -p no:cacheprovider
 
 colcon: install
 	$(VENV)/bin/colcon build --base-paths src --build-base build --install-base install
