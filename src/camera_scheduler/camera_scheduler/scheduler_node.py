@@ -25,7 +25,7 @@ from camera_scheduler.conversions import active_message, estimate_from_odometry
 from camera_scheduler.core import CameraScheduler, POLICIES, SchedulerConfig
 from camera_scheduler.sector import derive_sector_table
 from lsvls_ros.conversions import polygon_to_blobs
-from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from lsvls_ros.runner import run_node
@@ -144,7 +144,7 @@ class CameraSchedulerNode(Node):
         if p['use_driver_wake_up_time']:
             self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         self.diag = DiagnosticsReporter(self, 'scheduler')
-        self._warned: dict[str, float] = {}
+        self._warnings = ThrottledWarnings(self)
         self._published: dict[int, bool] = {}
         self._switches = 0
         self._active_labels: tuple = ()
@@ -177,10 +177,7 @@ class CameraSchedulerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _warn(self, key: str, text: str, period_s: float = 5.0) -> None:
-        now = self._now()
-        if now - self._warned.get(key, -math.inf) >= period_s:
-            self._warned[key] = now
-            self.get_logger().warning(text)
+        self._warnings.warn(key, text, period_s)
 
     # ------------------------------------------------------------ callbacks
     def _on_odom(self, msg: Odometry) -> None:

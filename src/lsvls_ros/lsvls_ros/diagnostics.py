@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
+import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -58,3 +59,22 @@ class DiagnosticsReporter:
         msg.header.stamp = self._node.get_clock().now().to_msg()
         msg.status = [self.status()]
         self._pub.publish(msg)
+
+
+class ThrottledWarnings:
+    """Warnings on a node's logger, at most one per key per ``period_s`` of node time."""
+
+    def __init__(self, node: Node, period_s: float = 5.0) -> None:
+        self._node = node
+        self._period_s = period_s
+        self._last: dict[str, float] = {}
+
+    def warn(self, key: str, text: str, period_s: float | None = None) -> bool:
+        """Log ``text`` unless ``key`` was logged less than the period ago; True if logged."""
+        now = self._node.get_clock().now().nanoseconds * 1e-9
+        period = self._period_s if period_s is None else period_s
+        if now - self._last.get(key, -math.inf) < period:
+            return False
+        self._last[key] = now
+        self._node.get_logger().warning(text)
+        return True

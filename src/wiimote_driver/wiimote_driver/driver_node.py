@@ -27,7 +27,7 @@ from std_msgs.msg import Bool
 
 from lsvls_core.camera import WIIMOTE_RATE_HZ
 from lsvls_ros.conversions import blobs_to_polygon, camera_info_from_camera, state_from_odometry
-from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from lsvls_ros.runner import run_node
@@ -195,7 +195,7 @@ class WiimoteDriverNode(Node):
         self._wake_cmd_t = math.nan
         self._sleep_cmd_t = math.nan
         self._last_frame_arrival = math.nan
-        self._warned: dict[str, float] = {}
+        self._warnings = ThrottledWarnings(self)
         if own_poll_timer:
             self.create_timer(1.0 / p['poll_rate_hz'], self.poll)
         self.create_timer(p['diagnostics_period_s'], self._update_diagnostics)
@@ -230,10 +230,7 @@ class WiimoteDriverNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _warn(self, key: str, text: str, period_s: float = 5.0) -> None:
-        now = self._now()
-        if now - self._warned.get(key, -math.inf) >= period_s:
-            self._warned[key] = now
-            self.get_logger().warning(text)
+        self._warnings.warn(key, text, period_s)
 
     # ------------------------------------------------------------ callbacks
     def _on_truth(self, msg: Odometry) -> None:
