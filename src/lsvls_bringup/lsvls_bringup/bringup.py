@@ -33,17 +33,12 @@ MODES = ('processes', 'groups', 'single')
 
 @dataclass
 class RunningNode:
-    """A started process: one node, or a container of several."""
+    """A started process: one node (``name`` = its full name), or a container of several."""
 
     name: str
     specs: list[NodeSpec]
     process: subprocess.Popen
     log_path: Path
-
-    @property
-    def fqn(self) -> str:
-        """Name for messages: the node's full name, or the container's name."""
-        return self.name
 
 
 def parse_params_overrides(items: list[str]) -> dict[str, tuple[str, ...]]:
@@ -114,7 +109,7 @@ class ProcessGraph:
                 continue
             listing = [{'node_class': s.node_class,
                         'ros_args': s.ros_arguments(files[id(s)]),
-                        'shared_poll': s.package == 'wiimote_driver'} for s in specs]
+                        'shared_poll': s.shared_poll} for s in specs]
             spec_path = self.log_dir / f'container_{group}.json'
             spec_path.write_text(json.dumps(listing, indent=1))
             self._launch(f'container_{group}', specs,

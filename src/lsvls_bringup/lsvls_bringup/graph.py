@@ -28,10 +28,10 @@ class NodeSpec:
     ``params_files`` are file names inside the params directory, applied in
     order (later files override earlier ones), then ``parameters``. The
     section of a file that applies is the one keyed by the node's name, full
-    name, ``/**`` or ``/**/<name>``, or by ``params_key`` (the original node name
-    of a renamed or re-namespaced node, e.g. the second EKF). ``node_class`` is
-    ``module:Class`` for running the node inside a container process; ``group``
-    names the container it runs in.
+    name, ``/**`` or ``/**/<name>``. ``node_class`` is ``module:Class`` for running
+    the node inside a container process; ``group`` names the container it runs in;
+    ``shared_poll`` marks a node a container polls from one shared timer (the
+    simulated drivers, ``own_poll_timer=False``).
     """
 
     name: str
@@ -42,9 +42,9 @@ class NodeSpec:
     params_files: tuple[str, ...] = ()
     parameters: dict[str, Any] = field(default_factory=dict)
     remaps: dict[str, str] = field(default_factory=dict)
-    params_key: str = ''
     node_class: str = ''
     group: str = 'main'
+    shared_poll: bool = False
 
     @property
     def fqn(self) -> str:
@@ -58,11 +58,8 @@ class NodeSpec:
 
     def section_keys(self) -> set[str]:
         """Keys of a ros__parameters file whose section applies to this node."""
-        keys = {self.name, '/' + self.name, self.fqn, self.fqn.lstrip('/'), '/**',
+        return {self.name, '/' + self.name, self.fqn, self.fqn.lstrip('/'), '/**',
                 '/**/' + self.name}
-        if self.params_key:
-            keys |= {self.params_key, '/' + self.params_key, '/**/' + self.params_key}
-        return keys
 
     def resolve_parameters(self, params_dir: Path, extra_params_files: tuple[str, ...] = ()
                            ) -> dict[str, Any]:
@@ -160,7 +157,8 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                 params_files=('wiimote_driver.yaml',),
                 parameters={**common, 'camera_id': cam.camera_id, 'backend': 'sim',
                             'truth_source': 'topic'},
-                node_class='wiimote_driver.driver_node:WiimoteDriverNode', group='cameras'))
+                node_class='wiimote_driver.driver_node:WiimoteDriverNode', group='cameras',
+                shared_poll=True))
     nodes += [
         NodeSpec('frame_sync', 'triangulation', 'frame_sync', 'triangulation.frame_sync_node',
                  params_files=('frame_sync.yaml',), parameters=dict(common),

@@ -159,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
             dead = graph.failed()
             if dead or time.monotonic() - started > args.startup_timeout:
                 for node in dead:
-                    print(f'lsvls: node {node.fqn} exited with code '
+                    print(f'lsvls: node {node.name} exited with code '
                           f'{node.process.returncode}:\n{graph.tail(node)}', file=sys.stderr)
                 if not dead:
                     print(f'lsvls: no /winder/odom after {args.startup_timeout:.0f} s',
@@ -179,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
             dead = graph.failed()
             if dead:
                 for node in dead:
-                    print(f'\nlsvls: node {node.fqn} exited with code '
+                    print(f'\nlsvls: node {node.name} exited with code '
                           f'{node.process.returncode}:\n{graph.tail(node)}', file=sys.stderr)
                 code = 1
                 break

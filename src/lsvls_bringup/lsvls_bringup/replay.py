@@ -11,7 +11,7 @@ common stamps and prints the position and heading differences.
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 import os
 from pathlib import Path
@@ -71,9 +71,7 @@ def replay(bag: Path, out: Path, *, rig: str = '', rate: float = 1.0,
     camera_topics = sorted(t for t in contents.topics if t.startswith('/camera_')
                            and t.rsplit('/', 1)[-1] in ('blobs', 'enable', 'camera_info'))
     sim_time = {'use_sim_time': True}
-    nodes = [NodeSpec(s.name, s.package, s.executable, s.module, s.namespace,
-                      s.params_files, {**s.parameters, **sim_time}, s.remaps, s.params_key,
-                      s.node_class, s.group)
+    nodes = [replace(s, parameters={**s.parameters, **sim_time})
              for s in build_graph(site, rig_file=rig) if s.group == 'estimator']
     new_bag = out / 'replayed_bag'
     nodes.append(NodeSpec('bag_recorder', 'lsvls_bringup', 'recorder',
