@@ -129,10 +129,23 @@ class BagContents:
     truncated: bool
     problem: str = ''
     topics: dict[str, str] = field(default_factory=dict)
+    _by_topic: dict[str, list[BagMessage]] | None = field(default=None, repr=False)
+    _derived: dict = field(default_factory=dict, repr=False)
 
     def by_topic(self, topic: str) -> list[BagMessage]:
-        """Messages of one topic."""
-        return [m for m in self.messages if m.topic == topic]
+        """Messages of one topic (the per-topic index is built once, on first use)."""
+        if self._by_topic is None:
+            index: dict[str, list[BagMessage]] = {}
+            for msg in self.messages:
+                index.setdefault(msg.topic, []).append(msg)
+            self._by_topic = index
+        return self._by_topic.get(topic, [])
+
+    def derived(self, key: object, compute):
+        """``compute()`` once per ``key`` for this bag (decoded series and the like)."""
+        if key not in self._derived:
+            self._derived[key] = compute()
+        return self._derived[key]
 
     @property
     def duration_s(self) -> float:

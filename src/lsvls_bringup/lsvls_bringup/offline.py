@@ -72,14 +72,17 @@ def _series(rows: list[tuple]) -> tuple[Series, np.ndarray]:
 
 
 def recorded_markers(contents: BagContents) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """(stamp s, markers (3, 3), covariances (3, 3, 3)) of every /winder/markers message."""
+    """(stamp s, markers (3, 3), covariances (3, 3, 3)) of every /winder/markers message.
+
+    Decoded once per bag (both EKF presets of the report run on the same list).
+    """
     from ekf_tracker.conversions import markers_from_cloud
 
-    out = []
-    for msg in contents.by_topic('/winder/markers'):
-        out.append(markers_from_cloud(msg.decode()))
-    out.sort(key=lambda m: m[0])
-    return out
+    def decode() -> list[tuple[float, np.ndarray, np.ndarray]]:
+        out = [markers_from_cloud(msg.decode()) for msg in contents.by_topic('/winder/markers')]
+        out.sort(key=lambda m: m[0])
+        return out
+    return contents.derived('markers', decode)
 
 
 def run_ekf_on_markers(contents: BagContents, site: Site, preset: str,

@@ -50,7 +50,14 @@ def _yaw(q) -> float:
 
 
 def odometry_series(contents: BagContents, topic: str) -> tuple[Series, np.ndarray]:
-    """Series (world-frame velocities) and (N, 3, 3) pose covariances over x, y, yaw."""
+    """Series (world-frame velocities) and (N, 3, 3) pose covariances over x, y, yaw.
+
+    Decoded once per bag and topic (the report, the offline presets and replay reuse it).
+    """
+    return contents.derived(('odometry', topic), lambda: _decode_odometry(contents, topic))
+
+
+def _decode_odometry(contents: BagContents, topic: str) -> tuple[Series, np.ndarray]:
     rows, covs = [], []
     for msg in contents.by_topic(topic):
         odom = msg.decode()
