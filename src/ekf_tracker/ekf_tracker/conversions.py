@@ -19,17 +19,19 @@ import numpy as np
 from sensor_msgs.msg import PointCloud2, PointField
 
 from lsvls_ros.conversions import (
+    embed_pose_covariance,
     odometry_from_state,
-    quaternion_to_yaw,
+    POSE_COVARIANCE_INDEX,
+    pose_from_pose_with_covariance,
+    pose_with_covariance,
     seconds_to_stamp,
     stamp_to_seconds,
-    yaw_to_quaternion,
 )
 
 MARKER_FIELDS = ('x', 'y', 'z', 'cov_xx', 'cov_xy', 'cov_xz', 'cov_yy', 'cov_yz', 'cov_zz',
                  'camera_count')
 #: Indices (x, y, z, yaw) in the 6x6 ROS pose covariance.
-POSE_INDEX = (0, 1, 2, 5)
+POSE_INDEX = POSE_COVARIANCE_INDEX
 
 
 class MessageError(ValueError):
@@ -92,26 +94,13 @@ def cloud_from_markers(stamp_s: float, markers: np.ndarray, covs: np.ndarray,
 
 def pose_from_msg(msg: PoseWithCovarianceStamped) -> tuple[float, np.ndarray, np.ndarray]:
     """PoseWithCovarianceStamped -> (stamp s, pose (4,) x y z yaw, cov (4, 4))."""
-    p = msg.pose.pose.position
-    yaw = quaternion_to_yaw(msg.pose.pose.orientation)
-    cov6 = np.array(msg.pose.covariance, dtype=float).reshape(6, 6)
-    idx = np.array(POSE_INDEX)
-    return (stamp_to_seconds(msg.header.stamp), np.array([p.x, p.y, p.z, yaw]),
-            cov6[np.ix_(idx, idx)])
+    return pose_from_pose_with_covariance(msg)
 
 
 def pose_msg_from_state(stamp_s: float, frame_id: str, mean: np.ndarray, cov: np.ndarray,
                         unobserved_variance: float) -> PoseWithCovarianceStamped:
     """Pose part of a state (16,) / covariance (16, 16) -> PoseWithCovarianceStamped."""
-    msg = PoseWithCovarianceStamped()
-    msg.header.stamp = seconds_to_stamp(stamp_s)
-    msg.header.frame_id = frame_id
-    msg.pose.pose.position.x = float(mean[0])
-    msg.pose.pose.position.y = float(mean[1])
-    msg.pose.pose.position.z = float(mean[2])
-    msg.pose.pose.orientation = yaw_to_quaternion(float(mean[3]))
-    msg.pose.covariance = [float(v) for v in pose_covariance(cov, unobserved_variance).ravel()]
-    return msg
+    return pose_with_covariance(stamp_s, frame_id, mean[:4], cov[:4, :4], unobserved_variance)
 
 
 def pose_covariance(cov: np.ndarray, unobserved_variance: float) -> np.ndarray:
@@ -119,11 +108,7 @@ def pose_covariance(cov: np.ndarray, unobserved_variance: float) -> np.ndarray:
 
     Roll and pitch are not estimated (planar winder): variance ``unobserved_variance``.
     """
-    out = np.zeros((6, 6))
-    idx = np.array(POSE_INDEX)
-    out[np.ix_(idx, idx)] = cov[:4, :4]
-    out[3, 3] = out[4, 4] = unobserved_variance
-    return out
+    return embed_pose_covariance(cov[:4, :4], unobserved_variance)
 
 
 def twist_and_covariance(mean: np.ndarray, cov: np.ndarray, unobserved_variance: float

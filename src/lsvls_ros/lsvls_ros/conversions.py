@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point32, PolygonStamped, Quaternion
+from geometry_msgs.msg import Point32, PolygonStamped, PoseWithCovarianceStamped, Quaternion
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import CameraInfo
@@ -81,6 +81,47 @@ def camera_info_from_camera(camera: PinholeCamera, stamp_s: float = 0.0) -> Came
     msg.r = [float(v) for v in np.eye(3).ravel()]
     msg.p = [float(v) for v in camera.projection_matrix.ravel()]
     return msg
+
+
+# ---------------------------------------------------------------- poses
+#: Rows/columns of (x, y, z, yaw) inside a ROS 6x6 pose covariance (x y z roll pitch yaw).
+POSE_COVARIANCE_INDEX = (0, 1, 2, 5)
+
+
+def embed_pose_covariance(cov4: np.ndarray, unobserved_variance: float) -> np.ndarray:
+    """(4, 4) covariance over (x, y, z, yaw) -> ROS (6, 6).
+
+    Roll and pitch (not estimated for the planar winder) get ``unobserved_variance``.
+    """
+    out = np.zeros((6, 6))
+    out[np.ix_(POSE_COVARIANCE_INDEX, POSE_COVARIANCE_INDEX)] = cov4
+    out[3, 3] = out[4, 4] = unobserved_variance
+    return out
+
+
+def pose_with_covariance(stamp_s: float, frame_id: str, pose: np.ndarray, cov4: np.ndarray,
+                         unobserved_variance: float) -> PoseWithCovarianceStamped:
+    """Planar pose (x, y, z m, yaw rad) with (4, 4) covariance -> PoseWithCovarianceStamped."""
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp = seconds_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.pose.pose.position.x = float(pose[0])
+    msg.pose.pose.position.y = float(pose[1])
+    msg.pose.pose.position.z = float(pose[2])
+    msg.pose.pose.orientation = yaw_to_quaternion(float(pose[3]))
+    msg.pose.covariance = [float(v) for v in
+                           embed_pose_covariance(cov4, unobserved_variance).ravel()]
+    return msg
+
+
+def pose_from_pose_with_covariance(msg: PoseWithCovarianceStamped
+                                   ) -> tuple[float, np.ndarray, np.ndarray]:
+    """PoseWithCovarianceStamped -> (stamp s, (4,) x, y, z, yaw, (4, 4) covariance)."""
+    p = msg.pose.pose.position
+    pose = np.array([p.x, p.y, p.z, quaternion_to_yaw(msg.pose.pose.orientation)])
+    cov6 = np.array(msg.pose.covariance, dtype=float).reshape(6, 6)
+    idx = POSE_COVARIANCE_INDEX
+    return stamp_to_seconds(msg.header.stamp), pose, cov6[np.ix_(idx, idx)]
 
 
 # ---------------------------------------------------------------- odometry

@@ -20,10 +20,11 @@ import numpy as np
 from sensor_msgs.msg import PointCloud2, PointField
 
 from lsvls_ros.conversions import (
-    quaternion_to_yaw,
+    POSE_COVARIANCE_INDEX,
+    pose_from_pose_with_covariance,
+    pose_with_covariance,
     seconds_to_stamp,
     stamp_to_seconds,
-    yaw_to_quaternion,
 )
 from triangulation.sync import FrameSet
 
@@ -32,7 +33,7 @@ IR_REQUIRED = ('camera_id', 'u', 'v', 'size')
 MARKER_FIELDS = ('x', 'y', 'z', 'cov_xx', 'cov_xy', 'cov_xz', 'cov_yy', 'cov_yz', 'cov_zz',
                  'camera_count')
 #: (x, y, z, yaw) -> indices in the 6x6 (x, y, z, roll, pitch, yaw) covariance
-POSE_INDEX = (0, 1, 2, 5)
+POSE_INDEX = POSE_COVARIANCE_INDEX
 
 
 def make_cloud(stamp_s: float, frame_id: str, names: tuple[str, ...],
@@ -144,23 +145,9 @@ def pose_to_msg(stamp_s: float, pose: np.ndarray, covariance: np.ndarray,
                 frame_id: str = 'map', roll_pitch_variance: float = 1e6
                 ) -> PoseWithCovarianceStamped:
     """Pose (x, y, z, yaw) with (4, 4) covariance -> PoseWithCovarianceStamped."""
-    msg = PoseWithCovarianceStamped()
-    msg.header.stamp = seconds_to_stamp(stamp_s)
-    msg.header.frame_id = frame_id
-    msg.pose.pose.position.x = float(pose[0])
-    msg.pose.pose.position.y = float(pose[1])
-    msg.pose.pose.position.z = float(pose[2])
-    msg.pose.pose.orientation = yaw_to_quaternion(float(pose[3]))
-    cov6 = np.zeros((6, 6))
-    cov6[3, 3] = cov6[4, 4] = roll_pitch_variance
-    cov6[np.ix_(POSE_INDEX, POSE_INDEX)] = covariance
-    msg.pose.covariance = [float(v) for v in cov6.ravel()]
-    return msg
+    return pose_with_covariance(stamp_s, frame_id, pose, covariance, roll_pitch_variance)
 
 
 def msg_to_pose(msg: PoseWithCovarianceStamped) -> tuple[float, np.ndarray, np.ndarray]:
     """PoseWithCovarianceStamped -> (stamp s, (4,) x, y, z, yaw, (4, 4) covariance)."""
-    p = msg.pose.pose.position
-    pose = np.array([p.x, p.y, p.z, quaternion_to_yaw(msg.pose.pose.orientation)])
-    cov6 = np.array(msg.pose.covariance, dtype=float).reshape(6, 6)
-    return stamp_to_seconds(msg.header.stamp), pose, cov6[np.ix_(POSE_INDEX, POSE_INDEX)]
+    return pose_from_pose_with_covariance(msg)
