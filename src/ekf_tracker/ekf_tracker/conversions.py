@@ -16,10 +16,13 @@ import math
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from sensor_msgs.msg import PointCloud2, PointField
+from sensor_msgs.msg import PointCloud2
 
-from lsvls_ros.conversions import (
+from lsvls_ros.conversions import (  # noqa: F401 - MARKER_FIELDS is re-exported
+    cloud_to_markers,
     embed_pose_covariance,
+    MARKER_FIELDS,
+    markers_to_cloud,
     odometry_from_state,
     POSE_COVARIANCE_INDEX,
     pose_from_pose_with_covariance,
@@ -28,8 +31,6 @@ from lsvls_ros.conversions import (
     stamp_to_seconds,
 )
 
-MARKER_FIELDS = ('x', 'y', 'z', 'cov_xx', 'cov_xy', 'cov_xz', 'cov_yy', 'cov_yz', 'cov_zz',
-                 'camera_count')
 #: Indices (x, y, z, yaw) in the 6x6 ROS pose covariance.
 POSE_INDEX = POSE_COVARIANCE_INDEX
 
@@ -40,56 +41,17 @@ class MessageError(ValueError):
 
 def markers_from_cloud(msg: PointCloud2) -> tuple[float, np.ndarray, np.ndarray]:
     """PointCloud2 -> (stamp s, markers (3, 3) m, covs (3, 3, 3) m^2). Raises MessageError."""
-    if msg.width * msg.height != 3:
-        raise MessageError(f'expected 3 marker points, got {msg.width * msg.height}')
-    offsets = {}
-    for f in msg.fields:
-        if f.name in MARKER_FIELDS:
-            if f.datatype != PointField.FLOAT64 or f.count != 1:
-                raise MessageError(f'field {f.name!r} must be one FLOAT64')
-            offsets[f.name] = f.offset
-    missing = [n for n in MARKER_FIELDS[:9] if n not in offsets]
-    if missing:
-        raise MessageError(f'missing fields: {", ".join(missing)}')
-    if msg.is_bigendian:
-        raise MessageError('big-endian clouds are not supported')
-    step = msg.point_step
-    if step < 8 or len(msg.data) < 3 * step or any(o + 8 > step for o in offsets.values()):
-        raise MessageError('point_step / data size inconsistent with the fields')
-    raw = np.frombuffer(bytes(msg.data[:3 * step]), dtype=np.uint8).reshape(3, step)
-    vals = {n: raw[:, o:o + 8].copy().view('<f8').reshape(3) for n, o in offsets.items()}
-    markers = np.column_stack([vals['x'], vals['y'], vals['z']])
-    covs = np.empty((3, 3, 3))
-    covs[:, 0, 0] = vals['cov_xx']
-    covs[:, 0, 1] = covs[:, 1, 0] = vals['cov_xy']
-    covs[:, 0, 2] = covs[:, 2, 0] = vals['cov_xz']
-    covs[:, 1, 1] = vals['cov_yy']
-    covs[:, 1, 2] = covs[:, 2, 1] = vals['cov_yz']
-    covs[:, 2, 2] = vals['cov_zz']
-    return stamp_to_seconds(msg.header.stamp), markers, covs
+    try:
+        stamp, markers, covs, _ = cloud_to_markers(msg)
+    except ValueError as exc:
+        raise MessageError(str(exc)) from exc
+    return stamp, markers, covs
 
 
 def cloud_from_markers(stamp_s: float, markers: np.ndarray, covs: np.ndarray,
                        camera_count: int = 2, frame_id: str = 'map') -> PointCloud2:
     """(3, 3) markers and (3, 3, 3) covariances -> the triangulator's PointCloud2 (for tests)."""
-    msg = PointCloud2()
-    msg.header.stamp = seconds_to_stamp(stamp_s)
-    msg.header.frame_id = frame_id
-    msg.height, msg.width = 1, 3
-    msg.fields = [PointField(name=n, offset=8 * i, datatype=PointField.FLOAT64, count=1)
-                  for i, n in enumerate(MARKER_FIELDS)]
-    msg.is_bigendian = False
-    msg.point_step = 8 * len(MARKER_FIELDS)
-    msg.row_step = 3 * msg.point_step
-    rows = np.empty((3, len(MARKER_FIELDS)))
-    rows[:, 0:3] = markers
-    c = np.asarray(covs, dtype=float)
-    rows[:, 3:9] = np.column_stack([c[:, 0, 0], c[:, 0, 1], c[:, 0, 2], c[:, 1, 1], c[:, 1, 2],
-                                    c[:, 2, 2]])
-    rows[:, 9] = camera_count
-    msg.data = rows.astype('<f8').tobytes()
-    msg.is_dense = True
-    return msg
+    return markers_to_cloud(stamp_s, markers, covs, np.full(3, camera_count), frame_id)
 
 
 def pose_from_msg(msg: PoseWithCovarianceStamped) -> tuple[float, np.ndarray, np.ndarray]:

@@ -12,7 +12,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point32, PolygonStamped, PoseWithCovarianceStamped, Quaternion
 from nav_msgs.msg import Odometry
 import numpy as np
-from sensor_msgs.msg import CameraInfo
+from sensor_msgs.msg import CameraInfo, PointCloud2, PointField
 
 from lsvls_core.camera import PinholeCamera
 
@@ -81,6 +81,85 @@ def camera_info_from_camera(camera: PinholeCamera, stamp_s: float = 0.0) -> Came
     msg.r = [float(v) for v in np.eye(3).ravel()]
     msg.p = [float(v) for v in camera.projection_matrix.ravel()]
     return msg
+
+
+# ---------------------------------------------------------------- PointCloud2 (FLOAT64 fields)
+def make_cloud(stamp_s: float, frame_id: str, names: tuple[str, ...],
+               values: np.ndarray) -> PointCloud2:
+    """PointCloud2 of (N, F) float64 ``values`` with FLOAT64 fields ``names`` (dense, 1 row)."""
+    values = np.ascontiguousarray(values, dtype='<f8').reshape(-1, len(names))
+    msg = PointCloud2()
+    msg.header.stamp = seconds_to_stamp(stamp_s)
+    msg.header.frame_id = frame_id
+    msg.height = 1
+    msg.width = values.shape[0]
+    msg.fields = [PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1)
+                  for k, n in enumerate(names)]
+    msg.is_bigendian = False
+    msg.point_step = 8 * len(names)
+    msg.row_step = msg.point_step * msg.width
+    msg.is_dense = bool(np.isfinite(values).all())
+    msg.data = values.tobytes()
+    return msg
+
+
+def read_cloud(msg: PointCloud2, required: tuple[str, ...],
+               optional: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """FLOAT64 fields of a PointCloud2 as {name: (N,) float64}; ValueError if malformed."""
+    fields = {f.name: f for f in msg.fields}
+    for name in required:
+        if name not in fields:
+            raise ValueError(f'PointCloud2 lacks field {name!r}')
+    n = int(msg.width) * int(msg.height)
+    step = int(msg.point_step)
+    data = bytes(msg.data)
+    if n and (step <= 0 or len(data) < n * step):
+        raise ValueError(f'PointCloud2 data has {len(data)} bytes, needs {n} x {step}')
+    out: dict[str, np.ndarray] = {}
+    order = '>' if msg.is_bigendian else '<'
+    for name in required + tuple(o for o in optional if o in fields):
+        f = fields[name]
+        if f.datatype != PointField.FLOAT64 or f.offset + 8 > step:
+            raise ValueError(f'PointCloud2 field {name!r} is not a FLOAT64 inside the point')
+        if n == 0:
+            out[name] = np.zeros(0)
+            continue
+        out[name] = np.ndarray((n,), dtype=f'{order}f8', buffer=data, offset=f.offset,
+                               strides=(step,)).astype(float)
+    return out
+
+
+
+# ---------------------------------------------------------------- /winder/markers (the contract)
+#: Fields of /winder/markers, one point per marker in the order p1, p2, p3.
+MARKER_FIELDS = ('x', 'y', 'z', 'cov_xx', 'cov_xy', 'cov_xz', 'cov_yy', 'cov_yz', 'cov_zz',
+                 'camera_count')
+def markers_to_cloud(stamp_s: float, markers: np.ndarray, covariances: np.ndarray,
+                     camera_counts: np.ndarray, frame_id: str = 'map') -> PointCloud2:
+    """(3, 3) markers p1, p2, p3, (3, 3, 3) covariances (m^2), (3,) camera counts."""
+    cov = np.asarray(covariances, dtype=float)
+    values = np.column_stack([np.asarray(markers, dtype=float), cov[:, 0, 0], cov[:, 0, 1],
+                              cov[:, 0, 2], cov[:, 1, 1], cov[:, 1, 2], cov[:, 2, 2],
+                              np.asarray(camera_counts, dtype=float)])
+    return make_cloud(stamp_s, frame_id, MARKER_FIELDS, values)
+
+
+def cloud_to_markers(msg: PointCloud2) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """/winder/markers -> (stamp s, (3, 3) markers, (3, 3, 3) covariances, (3,) int counts).
+
+    ``camera_count`` may be absent (counts 0). A malformed cloud raises ValueError.
+    """
+    cols = read_cloud(msg, MARKER_FIELDS[:9], ('camera_count',))
+    if cols['x'].size != 3:
+        raise ValueError(f'/winder/markers must hold 3 points, got {cols["x"].size}')
+    markers = np.column_stack([cols['x'], cols['y'], cols['z']])
+    cov = np.zeros((3, 3, 3))
+    for (a, b), name in {(0, 0): 'cov_xx', (0, 1): 'cov_xy', (0, 2): 'cov_xz',
+                         (1, 1): 'cov_yy', (1, 2): 'cov_yz', (2, 2): 'cov_zz'}.items():
+        cov[:, a, b] = cov[:, b, a] = cols[name]
+    counts = cols.get('camera_count', np.zeros(3))
+    return stamp_to_seconds(msg.header.stamp), markers, cov, counts.astype(int)
+
 
 
 # ---------------------------------------------------------------- poses

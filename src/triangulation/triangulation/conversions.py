@@ -17,12 +17,17 @@ from __future__ import annotations
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 import numpy as np
-from sensor_msgs.msg import PointCloud2, PointField
+from sensor_msgs.msg import PointCloud2
 
-from lsvls_ros.conversions import (
+from lsvls_ros.conversions import (  # noqa: F401 - the cloud helpers are re-exported
+    cloud_to_markers,
+    make_cloud,
+    MARKER_FIELDS,
+    markers_to_cloud,
     POSE_COVARIANCE_INDEX,
     pose_from_pose_with_covariance,
     pose_with_covariance,
+    read_cloud,
     seconds_to_stamp,
     stamp_to_seconds,
 )
@@ -30,55 +35,8 @@ from triangulation.sync import FrameSet
 
 IR_FIELDS = ('camera_id', 'u', 'v', 'size', 'sigma_scale')
 IR_REQUIRED = ('camera_id', 'u', 'v', 'size')
-MARKER_FIELDS = ('x', 'y', 'z', 'cov_xx', 'cov_xy', 'cov_xz', 'cov_yy', 'cov_yz', 'cov_zz',
-                 'camera_count')
 #: (x, y, z, yaw) -> indices in the 6x6 (x, y, z, roll, pitch, yaw) covariance
 POSE_INDEX = POSE_COVARIANCE_INDEX
-
-
-def make_cloud(stamp_s: float, frame_id: str, names: tuple[str, ...],
-               values: np.ndarray) -> PointCloud2:
-    """PointCloud2 of (N, F) float64 ``values`` with FLOAT64 fields ``names`` (dense, 1 row)."""
-    values = np.ascontiguousarray(values, dtype='<f8').reshape(-1, len(names))
-    msg = PointCloud2()
-    msg.header.stamp = seconds_to_stamp(stamp_s)
-    msg.header.frame_id = frame_id
-    msg.height = 1
-    msg.width = values.shape[0]
-    msg.fields = [PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1)
-                  for k, n in enumerate(names)]
-    msg.is_bigendian = False
-    msg.point_step = 8 * len(names)
-    msg.row_step = msg.point_step * msg.width
-    msg.is_dense = bool(np.isfinite(values).all())
-    msg.data = values.tobytes()
-    return msg
-
-
-def read_cloud(msg: PointCloud2, required: tuple[str, ...],
-               optional: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
-    """FLOAT64 fields of a PointCloud2 as {name: (N,) float64}; ValueError if malformed."""
-    fields = {f.name: f for f in msg.fields}
-    for name in required:
-        if name not in fields:
-            raise ValueError(f'PointCloud2 lacks field {name!r}')
-    n = int(msg.width) * int(msg.height)
-    step = int(msg.point_step)
-    data = bytes(msg.data)
-    if n and (step <= 0 or len(data) < n * step):
-        raise ValueError(f'PointCloud2 data has {len(data)} bytes, needs {n} x {step}')
-    out: dict[str, np.ndarray] = {}
-    order = '>' if msg.is_bigendian else '<'
-    for name in required + tuple(o for o in optional if o in fields):
-        f = fields[name]
-        if f.datatype != PointField.FLOAT64 or f.offset + 8 > step:
-            raise ValueError(f'PointCloud2 field {name!r} is not a FLOAT64 inside the point')
-        if n == 0:
-            out[name] = np.zeros(0)
-            continue
-        out[name] = np.ndarray((n,), dtype=f'{order}f8', buffer=data, offset=f.offset,
-                               strides=(step,)).astype(float)
-    return out
 
 
 # ---------------------------------------------------------------- /ir_frames
@@ -113,31 +71,6 @@ def cloud_to_observations(msg: PointCloud2
         sel = ids == cid
         out.append((int(cid), blobs[sel], scale[sel]))
     return stamp_to_seconds(msg.header.stamp), out
-
-
-# ---------------------------------------------------------------- /winder/markers
-def markers_to_cloud(stamp_s: float, markers: np.ndarray, covariances: np.ndarray,
-                     camera_counts: np.ndarray, frame_id: str = 'map') -> PointCloud2:
-    """(3, 3) markers p1, p2, p3, (3, 3, 3) covariances (m^2), (3,) camera counts."""
-    cov = np.asarray(covariances, dtype=float)
-    values = np.column_stack([np.asarray(markers, dtype=float), cov[:, 0, 0], cov[:, 0, 1],
-                              cov[:, 0, 2], cov[:, 1, 1], cov[:, 1, 2], cov[:, 2, 2],
-                              np.asarray(camera_counts, dtype=float)])
-    return make_cloud(stamp_s, frame_id, MARKER_FIELDS, values)
-
-
-def cloud_to_markers(msg: PointCloud2) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-    """/winder/markers -> (stamp s, (3, 3) markers, (3, 3, 3) covariances, (3,) int counts)."""
-    cols = read_cloud(msg, MARKER_FIELDS)
-    if cols['x'].size != 3:
-        raise ValueError(f'/winder/markers must hold 3 points, got {cols["x"].size}')
-    markers = np.column_stack([cols['x'], cols['y'], cols['z']])
-    cov = np.zeros((3, 3, 3))
-    for (a, b), name in {(0, 0): 'cov_xx', (0, 1): 'cov_xy', (0, 2): 'cov_xz',
-                         (1, 1): 'cov_yy', (1, 2): 'cov_yz', (2, 2): 'cov_zz'}.items():
-        cov[:, a, b] = cov[:, b, a] = cols[name]
-    return (stamp_to_seconds(msg.header.stamp), markers, cov,
-            cols['camera_count'].astype(int))
 
 
 # ---------------------------------------------------------------- /winder/pose_measured
