@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass
-import math
 from pathlib import Path
 import sys
 import time
@@ -168,8 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--settle', type=float, default=SETTLE_S,
                         help=f'seconds skipped at the start (default {SETTLE_S})')
     args = parser.parse_args(argv)
-    from lsvls_bringup.evaluation import all_metrics, errors
-    from lsvls_bringup.report import odometry_series
+    from lsvls_bringup.report import evaluate_series
     from lsvls_core.rig import load_site
     from lsvls_ros.site import default_rig_file, params_dir
 
@@ -179,21 +177,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f'warning: truncated bag: {contents.problem}', file=sys.stderr)
     runner = run_pipeline_on_blobs if args.source == 'blobs' else run_ekf_on_markers
     result = runner(contents, site, args.preset, params_dir())
-    truth_full, _ = odometry_series(contents, '/winder/ground_truth')
-    if result.estimate.t.size < 2 or truth_full.t.size < 2:
-        print('error: not enough estimates or ground truth in the bag', file=sys.stderr)
+    try:
+        report, *_ = evaluate_series(contents, site, result.estimate, result.covariances,
+                                     settle_s=args.settle, label=f'{args.source} estimates')
+    except ValueError as exc:
+        print(f'error: {exc}', file=sys.stderr)
         return 2
-    t0 = max(result.estimate.t[0], truth_full.t[0]) + args.settle
-    est = result.estimate.window(t0, min(result.estimate.t[-1], truth_full.t[-1]))
-    truth = truth_full.interpolate(est.t)
-    metrics = all_metrics(truth, est)
-    pos = np.hypot(errors(truth, est, 'x'), errors(truth, est, 'y'))
     print(f'{args.source} -> {args.preset} EKF: {result.measurements} measurements, '
           f'{result.frame_sets} frame sets, {result.cpu_s:.2f} s CPU '
           f'({1e6 * result.cpu_s / max(1, result.frame_sets or result.measurements):.0f} '
           f'us per {"set" if result.frame_sets else "measurement"})')
-    print(f'position RMSE {1000 * math.sqrt(np.mean(pos ** 2)):.2f} mm')
-    for name, m in metrics.items():
+    print(f'position RMSE {1000 * report.position_rmse_m:.2f} mm')
+    for name, m in report.metrics.items():
         print(f'  {name:6s} RMSE {m.rmse:.4g}  mean rel. (amplitude) '
               f'{m.amplitude_relative_pct:.3f} %  ANOVA F {m.anova_f:.3g} '
               f'({"pass" if m.anova_passes else "FAIL"})')

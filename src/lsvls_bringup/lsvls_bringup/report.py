@@ -34,6 +34,7 @@ from lsvls_bringup.evaluation import (
     UNITS,
 )
 from lsvls_core.rig import load_site, Site
+from lsvls_ros.conversions import quaternion_to_yaw
 
 GROUND_TRUTH = '/winder/ground_truth'
 ODOM = '/winder/odom'
@@ -44,9 +45,6 @@ POSE_MEASURED = '/winder/pose_measured'
 def _stamp(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
-
-def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def odometry_series(contents: BagContents, topic: str) -> tuple[Series, np.ndarray]:
@@ -61,7 +59,7 @@ def _decode_odometry(contents: BagContents, topic: str) -> tuple[Series, np.ndar
     rows, covs = [], []
     for msg in contents.by_topic(topic):
         odom = msg.decode()
-        yaw = _yaw(odom.pose.pose.orientation)
+        yaw = quaternion_to_yaw(odom.pose.pose.orientation)
         c, s = math.cos(yaw), math.sin(yaw)
         bx, by = odom.twist.twist.linear.x, odom.twist.twist.linear.y
         rows.append((_stamp(odom), odom.pose.pose.position.x, odom.pose.pose.position.y, yaw,
