@@ -28,6 +28,19 @@ def where(source: str | Path, entity: str | None, key: str | None) -> str:
     return ': '.join(parts)
 
 
+def require_positive(owner: str, name: str, value: Any, *, allow_zero: bool = False) -> None:
+    """ValueError ``'<owner>: <name> must be positive and finite'`` unless ``value`` is.
+
+    For the ``__post_init__`` checks of the cores' configuration dataclasses;
+    ``allow_zero`` accepts 0 (message: non-negative).
+    """
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+          and math.isfinite(value) and (value >= 0.0 if allow_zero else value > 0.0))
+    if not ok:
+        bound = 'non-negative' if allow_zero else 'positive'
+        raise ValueError(f'{owner}: {name} must be {bound} and finite, got {value!r}')
+
+
 def load_yaml_mapping(path: str | Path) -> dict[str, Any]:
     """Read a YAML file whose top level must be a mapping."""
     path = Path(path)

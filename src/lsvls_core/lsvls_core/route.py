@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from lsvls_core.config import require_positive
+
 #: The paper's lap period (section 4.1), seconds.
 PAPER_LAP_PERIOD_S = 17.94
 
@@ -32,9 +34,7 @@ class CircularRoute:
 
     def __post_init__(self) -> None:
         for name in ('radius', 'lap_period'):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f'route: {name} must be positive and finite, got {value!r}')
+            require_positive('route', name, getattr(self, name))
         for name in ('centre_x', 'centre_y', 'height', 'start_azimuth'):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f'route: {name} must be finite')

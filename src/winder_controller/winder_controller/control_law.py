@@ -40,13 +40,9 @@ from dataclasses import dataclass
 import enum
 import math
 
+from lsvls_core.config import require_positive
 from lsvls_core.markers import wrap_angle
 from lsvls_core.route import CircularRoute
-
-
-def _check_positive(owner: str, name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-        raise ValueError(f'{owner}: {name} must be positive and finite, got {value!r}')
 
 
 @dataclass(frozen=True)
@@ -63,8 +59,8 @@ class ControlGains:
     heading_gain: float = 3.0
 
     def __post_init__(self) -> None:
-        _check_positive('control gains', 'field_gain', self.field_gain)
-        _check_positive('control gains', 'heading_gain', self.heading_gain)
+        require_positive('control gains', 'field_gain', self.field_gain)
+        require_positive('control gains', 'heading_gain', self.heading_gain)
 
 
 @dataclass(frozen=True)
@@ -87,7 +83,7 @@ class CommandLimits:
     def __post_init__(self) -> None:
         for name in ('max_speed', 'max_acceleration', 'max_yaw_rate', 'max_yaw_acceleration',
                      'wheelbase', 'max_steering_angle'):
-            _check_positive('command limits', name, getattr(self, name))
+            require_positive('command limits', name, getattr(self, name))
         if self.max_steering_angle >= 0.5 * math.pi:
             raise ValueError('command limits: max_steering_angle must be below pi/2')
 
@@ -218,11 +214,11 @@ class RouteFollower:
             raise ValueError(f'route follower: the route yaw rate {route.angular_rate:.4g} '
                              f'rad/s exceeds the yaw-rate or steering limit')
         self.approach_speed = route.speed if approach_speed is None else approach_speed
-        _check_positive('route follower', 'approach_speed', self.approach_speed)
+        require_positive('route follower', 'approach_speed', self.approach_speed)
         if self.approach_speed > self.limits.max_speed:
             raise ValueError('route follower: approach_speed exceeds max_speed')
-        _check_positive('route follower', 'follow_tolerance', follow_tolerance)
-        _check_positive('route follower', 'follow_heading_tolerance', follow_heading_tolerance)
+        require_positive('route follower', 'follow_tolerance', follow_tolerance)
+        require_positive('route follower', 'follow_heading_tolerance', follow_heading_tolerance)
         self.follow_tolerance = follow_tolerance
         self.follow_heading_tolerance = follow_heading_tolerance
         self.mode = Mode.APPROACH

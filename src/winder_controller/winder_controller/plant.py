@@ -33,16 +33,9 @@ import math
 
 import numpy as np
 
+from lsvls_core.config import require_positive
 from lsvls_core.markers import MarkerLayout, wrap_angle
 from lsvls_core.route import CircularRoute
-
-
-def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and math.isfinite(value)
-    ok = ok and (value >= 0.0 if allow_zero else value > 0.0)
-    bound = 'non-negative' if allow_zero else 'positive'
-    if not ok:
-        raise ValueError(f'winder plant: {name} must be {bound} and finite, got {value!r}')
 
 
 @dataclass(frozen=True)
@@ -69,9 +62,10 @@ class PlantLimits:
 
     def __post_init__(self) -> None:
         for name in ('max_speed', 'max_acceleration', 'max_yaw_rate', 'max_yaw_acceleration'):
-            _positive(name, getattr(self, name))
-        _positive('max_reverse_speed', self.max_reverse_speed, allow_zero=True)
-        _positive('time_constant', self.time_constant, allow_zero=True)
+            require_positive('winder plant', name, getattr(self, name))
+        require_positive('winder plant', 'max_reverse_speed', self.max_reverse_speed,
+                         allow_zero=True)
+        require_positive('winder plant', 'time_constant', self.time_constant, allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -127,8 +121,8 @@ class MandrelModel:
     max_points: int = 4000
 
     def __post_init__(self) -> None:
-        _positive('mandrel rise_rate', self.rise_rate, allow_zero=True)
-        _positive('helix sample_period', self.sample_period)
+        require_positive('winder plant', 'mandrel rise_rate', self.rise_rate, allow_zero=True)
+        require_positive('winder plant', 'helix sample_period', self.sample_period)
         if self.lay_height is not None and not math.isfinite(self.lay_height):
             raise ValueError('winder plant: lay_height must be finite')
         if not (isinstance(self.max_points, int) and self.max_points >= 2):
@@ -163,7 +157,7 @@ class WinderPlant:
     max_substep: float = 0.001
 
     def __post_init__(self) -> None:
-        _positive('max_substep', self.max_substep)
+        require_positive('winder plant', 'max_substep', self.max_substep)
         values = self.initial.as_array()
         if not np.all(np.isfinite(values)):
             raise ValueError(f'winder plant: initial state must be finite, got {values}')
