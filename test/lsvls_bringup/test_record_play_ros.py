@@ -6,11 +6,16 @@ from geometry_msgs.msg import Point32, PolygonStamped
 from mcap.reader import make_reader
 from nav_msgs.msg import Odometry
 import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import node_process, private_node, spin_until
 from rosbags.rosbag2 import Reader
 
 from lsvls_bringup.bag import open_bag
-from lsvls_ros.qos import RELIABLE_QOS, SENSOR_QOS
+from lsvls_ros.qos import SENSOR_QOS
+
+# Deep enough that a reader on a loaded machine never drops a sample of the burst
+# (keep-last 10 loses samples the application has not taken yet, even when reliable).
+DEEP_RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 pytestmark = pytest.mark.ros
 
@@ -23,7 +28,7 @@ def wait_for_subscribers(node, executor, pubs, timeout_s=20.0):
 def test_record_then_play(tmp_path):
     bag = tmp_path / 'bag'
     with private_node('test_publisher') as (node, executor):
-        odom_pub = node.create_publisher(Odometry, '/winder/odom', RELIABLE_QOS)
+        odom_pub = node.create_publisher(Odometry, '/winder/odom', DEEP_RELIABLE)
         blob_pub = node.create_publisher(PolygonStamped, '/camera_07/blobs', SENSOR_QOS)
         with node_process('lsvls_bringup.recorder_node',
                           {'bag_path': str(bag), 'topics': ['/winder/odom', '/camera_07/blobs'],
@@ -58,7 +63,7 @@ def test_record_then_play(tmp_path):
         node.create_subscription(Odometry, '/replay/winder/odom',
                                  lambda m: received.append((time.monotonic(),
                                                             m.pose.pose.position.x)),
-                                 RELIABLE_QOS)
+                                 DEEP_RELIABLE)
         with node_process('lsvls_bringup.player_node',
                           {'bag_path': str(bag), 'remap_prefix': '/replay',
                            'topics': ['/winder/odom'], 'start_offset': 0.0,
