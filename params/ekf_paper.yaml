@@ -59,8 +59,13 @@ ekf_tracker:
     # a stamp this far before the filter time restarts the filter (clock reset) [s], range 0.001
     # .. 3600.0
     backwards_reset_s: 1.0
-    # the two initialising fixes must be closer than this [s], range 0.001 .. 60.0
+    # the initialising fixes must lie within this span [s], range 0.001 .. 60.0
     init_max_interval_s: 0.5
+    # fixes of the least-squares fit that starts (and after a jump restarts) the filter [-],
+    # range 2 .. 1000
+    init_fixes: 20
+    # or fewer fixes (>= 2) once they span this long (a slow stream) [s], range 0.001 .. 60.0
+    init_span_s: 0.19
     # prior sigma of the accelerations at initialisation (x y z theta) [m/s^2, rad/s^2], range
     # 0.0 .. 1000.0
     init_sigma_acc: [0.5, 0.5, 0.1, 0.5]

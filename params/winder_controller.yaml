@@ -13,9 +13,9 @@ winder_controller:
     # [Hz] cmd_vel and control_signals rate, range [50, 100], read-only
     control_rate: 50.0
     # [-] k: desired approach angle atan(k e / R), range [0.01, 100], read-only
-    field_gain: 2.5
+    field_gain: 0.7
     # [1/s] k_theta: heading-error feedback, range [0.01, 100], read-only
-    heading_gain: 3.0
+    heading_gain: 1.0
     # [m/s] speed limit of the command, range [0.01, 20], read-only
     max_speed: 1.0
     # [m/s] speed while driving onto the route (0 = route speed), range [0, 20], read-only

@@ -41,8 +41,8 @@ def test_numpy_engine_equals_filterpy_reference(mode, config):
     assert np.allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)
 
 
-def test_initialisation_from_two_fixes():
-    ekf = WinderEkf(EkfConfig.tuned())
+def test_initialisation_from_two_fixes_is_their_difference():
+    ekf = WinderEkf(EkfConfig.tuned(init_fixes=2))
     data = samples(1.0)
     assert ekf.update_markers(data[0].t, data[0].markers, data[0].covs) == 'init_pending'
     assert not ekf.initialised
@@ -54,10 +54,37 @@ def test_initialisation_from_two_fixes():
     assert np.allclose(ekf.state[:4], data[1].pose)
     d = data[1].pose - data[0].pose
     assert np.allclose(ekf.state[4:8], d / dt)
-    # the claimed velocity variance covers the two-point difference
+    # the claimed velocity variance covers the two-point difference and the acceleration
+    sigma_acc = EkfConfig.tuned().init_sigma_acc[0]
     assert ekf.covariance[4, 4] == pytest.approx(
-        (data[0].pose_cov[0, 0] + data[1].pose_cov[0, 0]) / dt ** 2, rel=0.01)
+        (data[0].pose_cov[0, 0] + data[1].pose_cov[0, 0]) / dt ** 2
+        + sigma_acc ** 2 * dt ** 2 / 4.0, rel=0.01)
     assert_finite(ekf)
+
+
+def test_initialisation_from_a_fit_of_the_first_fixes():
+    n = EkfConfig.tuned().init_fixes
+    errors, sigmas, two_fix = [], [], []
+    for seed in range(30):
+        data = samples(0.5, seed=seed)
+        ekf = WinderEkf(EkfConfig.tuned())
+        out = feed(ekf, data[:n])
+        assert out == ['init_pending'] * (n - 1) + ['initialised']
+        assert ekf.time == data[n - 1].t
+        errors.append(ekf.state[4:8] - data[n - 1].truth[4:8])
+        sigmas.append(np.sqrt(np.diag(ekf.covariance)[4:8]))
+        pair = WinderEkf(EkfConfig.tuned(init_fixes=2))
+        feed(pair, data[n - 2:n])
+        two_fix.append(pair.state[4:8] - data[n - 1].truth[4:8])
+        assert_finite(ekf)
+    errors, sigmas, two_fix = map(np.array, (errors, sigmas, two_fix))
+    # the claimed sigmas cover the velocity errors (x, y, theta rate) ...
+    z = errors / sigmas
+    assert np.sqrt(np.mean(z[:, [0, 1, 3]] ** 2)) < 1.5
+    # ... and the fit is several times better than the difference of two fixes
+    rms = np.sqrt(np.mean(errors ** 2, axis=0))
+    rms_two = np.sqrt(np.mean(two_fix ** 2, axis=0))
+    assert (rms[[0, 1, 3]] * 4 < rms_two[[0, 1, 3]]).all()
 
 
 def test_converges_and_tracks_the_circle():
@@ -69,7 +96,7 @@ def test_converges_and_tracks_the_circle():
     assert abs(err[3]) < 0.005
     assert np.hypot(err[4], err[5]) < 0.02
     assert abs(err[7]) < 0.01
-    assert ekf.counters['applied'] == len(data) - 2
+    assert ekf.counters['applied'] == len(data) - ekf.config.init_fixes
 
 
 def test_theta_stays_continuous_over_laps_with_wrapped_measurements():
@@ -208,8 +235,8 @@ def test_time_going_backwards_restarts_the_filter():
     # a restarted simulator: stamps from 0 again
     restarted = samples(1.0, seed=9)
     out = feed(ekf, restarted)
-    assert out[0] == 'reset_time_backwards'
-    assert out[1] == 'initialised'
+    n = ekf.config.init_fixes
+    assert out[:n] == ['reset_time_backwards'] + ['init_pending'] * (n - 2) + ['initialised']
     assert ekf.counters['reset_time_backwards'] == 1
     assert ekf.time == restarted[-1].t
     assert np.hypot(*(ekf.state[:2] - restarted[-1].truth[:2])) < 0.005
@@ -223,7 +250,8 @@ def test_gap_of_seconds_reinitialises():
     after = [s for s in data if s.t > 6.0]
     feed(ekf, before)
     out = feed(ekf, after)
-    assert out[:2] == ['reset_gap', 'initialised']
+    n = ekf.config.init_fixes
+    assert out[:n] == ['reset_gap'] + ['init_pending'] * (n - 2) + ['initialised']
     assert ekf.counters['reset_gap'] == 1
     assert np.hypot(*(ekf.state[:2] - data[-1].truth[:2])) < 0.003
     assert_finite(ekf)

@@ -84,10 +84,12 @@ def observe(site: Site, camera_id: int, markers: np.ndarray, rng: np.random.Gene
 def simulate(site: Site, start: float, stop: float, camera_ids, rng: np.random.Generator, *,
              clocks: dict[int, ClockModel] | None = None, pixel_sigma: float = 0.5,
              quantise: bool = True, drop_prob: float = 0.0, speed_scale: float = 1.0,
-             ghost_prob: float = 0.0, awake=None) -> list[Frame]:
+             ghost_prob: float = 0.0, awake=None,
+             stamp_offsets: dict[int, float] | None = None) -> list[Frame]:
     """Frames of ``camera_ids`` captured in [start, stop], in stamp (arrival) order.
 
-    ``awake(camera_id, t) -> bool`` (optional) says whether a camera streams at t.
+    ``awake(camera_id, t) -> bool`` (optional) says whether a camera streams at t;
+    ``stamp_offsets`` (s) are constant errors of a camera's stamps (its unknown latency).
     """
     clocks = clocks or make_clocks(camera_ids, rng)
     frames = []
@@ -104,6 +106,7 @@ def simulate(site: Site, start: float, stop: float, camera_ids, rng: np.random.G
                 ghost = [rng.uniform(0, 1023), rng.uniform(0, 767), 2.0]
                 blobs = np.vstack([blobs, ghost])
             stamp = t + (rng.normal(0.0, clock.jitter) if clock.jitter else 0.0)
+            stamp += (stamp_offsets or {}).get(cid, 0.0)
             frames.append(Frame(cid, float(stamp), blobs, float(t)))
     frames.sort(key=lambda f: f.stamp)
     return frames

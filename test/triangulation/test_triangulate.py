@@ -177,11 +177,15 @@ def test_two_view_outlier_fails_the_reprojection_gate(site):
     assert tri.last_reason == 'reprojection_gate'
 
 
+#: the uncompensated baseline: nearest frames, and no estimate of the cameras' stamp offsets
+NO_OFFSETS = {'time_offset_prior_s': 0.0}
+
+
 @pytest.fixture(scope='module')
 def default_runs(site):
     """Cameras 1-4, 2.5 s round the first camera switch, default noise, free-running clocks."""
     kw = dict(start=0.5, stop=3.0, camera_ids=[1, 2, 3, 4], seed=11)
-    return run(site, **kw), run(site, compensate=False, **kw)
+    return run(site, **kw), run(site, compensate=False, tri_kwargs=NO_OFFSETS, **kw)
 
 
 def test_marker_error_lies_in_its_3_sigma_ellipsoid(default_runs):
@@ -214,9 +218,28 @@ def test_skew_compensation_reduces_the_moving_marker_error(site, default_runs):
 def test_skew_compensation_without_pixel_noise(site):
     kw = dict(start=0.5, stop=2.5, camera_ids=[1, 2, 3, 4], seed=12, pixel_sigma=0.0,
               quantise=False)
-    on, off = run(site, **kw), run(site, compensate=False, **kw)
+    on, off = run(site, **kw), run(site, compensate=False, tri_kwargs=NO_OFFSETS, **kw)
     assert rmse(off.marker_err) > 2e-3
     assert rmse(off.marker_err) / rmse(on.marker_err) > 10.0
+
+
+def test_constant_stamp_offsets_are_estimated_and_compensated(site):
+    # each camera's stamps late by its own constant (its latency); only differences count
+    offsets = {1: 0.003, 2: -0.002, 3: 0.001, 4: -0.0025}
+    kw = dict(start=0.5, stop=3.0, camera_ids=[1, 2, 3, 4], seed=14, stamp_offsets=offsets)
+    on, off = run(site, **kw), run(site, tri_kwargs=NO_OFFSETS, **kw)
+    est = on.tri.offset_estimates()
+    assert sorted(est) == [1, 2, 3, 4] and off.tri.offset_estimates() == {}
+    pairs = [(a, b) for a in offsets for b in offsets if a < b]
+    true_diff = np.array([offsets[a] - offsets[b] for a, b in pairs])
+    est_diff = np.array([est[a] - est[b] for a, b in pairs])
+    assert np.sqrt(np.mean((est_diff - true_diff) ** 2)) < 0.25 * np.sqrt(np.mean(true_diff ** 2))
+    # without pixel noise the skew is the error: compensating it removes most of the part
+    # the offsets add (error 0.19 mm without offsets, 0.58 mm uncompensated, 0.35 mm)
+    clean = dict(kw, pixel_sigma=0.0, quantise=False)
+    half = on.solved // 2
+    on, off = run(site, **clean), run(site, tri_kwargs=NO_OFFSETS, **clean)
+    assert rmse(on.marker_err[half:]) < 0.7 * rmse(off.marker_err[half:])
 
 
 def test_tracked_correspondences_equal_the_full_search(site):

@@ -69,8 +69,9 @@ def converge(plant, duration=60.0):
                                        (1.0, 0.0, -math.pi / 2), (0.0, -2.0, math.pi),
                                        (0.0, 0.0, 0.0)])
 def test_converges_from_off_route_starts(x, y, yaw):
-    log, e = converge(start(x, y, yaw))
-    tail = log.t > 45.0
+    # the default gains decay the cross-track error with R / (k v) = 4.1 s
+    log, e = converge(start(x, y, yaw), duration=75.0)
+    tail = log.t > 60.0
     assert np.abs(e[tail]).max() < 1e-4
     assert np.all(log.mode[tail] == Mode.FOLLOW)
     heading = [route_errors(ROUTE, a, b, c).heading

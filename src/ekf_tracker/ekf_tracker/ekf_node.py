@@ -81,8 +81,12 @@ SPECS = (
     ParamSpec('backwards_reset_s', _TUNED.backwards_reset_s, 'a stamp this far before the '
               'filter time restarts the filter (clock reset)', 's', 0.001, 3600.0,
               read_only=True),
-    ParamSpec('init_max_interval_s', _TUNED.init_max_interval_s, 'the two initialising fixes '
-              'must be closer than this', 's', 0.001, 60.0, read_only=True),
+    ParamSpec('init_max_interval_s', _TUNED.init_max_interval_s, 'the initialising fixes '
+              'must lie within this span', 's', 0.001, 60.0, read_only=True),
+    ParamSpec('init_fixes', _TUNED.init_fixes, 'fixes of the least-squares fit that starts '
+              '(and after a jump restarts) the filter', '-', 2, 1000, read_only=True),
+    ParamSpec('init_span_s', _TUNED.init_span_s, 'or fewer fixes (>= 2) once they span '
+              'this long (a slow stream)', 's', 0.001, 60.0, read_only=True),
     ParamSpec('init_sigma_acc', list(_TUNED.init_sigma_acc), 'prior sigma of the '
               'accelerations at initialisation (x y z theta)', 'm/s^2, rad/s^2', 0.0, 1e3,
               read_only=True),

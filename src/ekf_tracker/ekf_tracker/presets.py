@@ -20,7 +20,8 @@ from lsvls_core.route import CircularRoute
 PRESETS = ('paper', 'tuned')
 CONFIG_SCALARS = ('process_model', 'use_measurement_covariance', 'r_marker', 'gate_probability',
                   'max_consecutive_gated', 'max_gap_s', 'history_s', 'backwards_reset_s',
-                  'init_max_interval_s', 'measurement_cov_scale')
+                  'init_max_interval_s', 'measurement_cov_scale', 'init_fixes',
+                  'init_span_s')
 CONFIG_TUPLES = ('q_per_step', 'snap_density', 'r_pose', 'init_sigma_acc', 'init_sigma_jerk')
 
 _HEADERS = {

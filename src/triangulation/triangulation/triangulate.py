@@ -33,6 +33,7 @@ from triangulation.geometry import (
     refine_points,
 )
 from triangulation.sync import FrameSet
+from triangulation.time_offsets import TimeOffsetEstimator
 
 #: Default pixel noise, px: 0.5 px Gaussian plus integer rounding (1/12 px^2).
 DEFAULT_PIXEL_SIGMA = math.sqrt(0.5 ** 2 + 1.0 / 12.0)
@@ -86,13 +87,15 @@ class Triangulator:
         within this many pixels of its prediction; 0 disables tracking, and the
         full search (``triangulation.correspondence``) is the fallback
     track_max_gap : longest time (s) between two sets for tracking
+    time_offset_prior_s : prior sigma (s) of the per-camera stamp-offset estimation
+        (``triangulation.time_offsets``); 0 = no estimation and no correction
     """
 
     def __init__(self, site: Site, pixel_sigma: float = DEFAULT_PIXEL_SIGMA, *,
                  epipolar_gate_px: float = 4.0, reprojection_gate_px: float = 4.0,
                  geometry_tolerance_m: float = 0.03, z_range: tuple[float, float] = (-1.0, 3.0),
                  max_blobs: int = 4, refine_iterations: int = 1, track_gate_px: float = 8.0,
-                 track_max_gap: float = 0.05) -> None:
+                 track_max_gap: float = 0.05, time_offset_prior_s: float = 0.003) -> None:
         if not pixel_sigma > 0:
             raise ValueError('pixel_sigma must be positive')
         self.site = site
@@ -122,6 +125,9 @@ class Triangulator:
         d = site.markers.pairwise_distances
         self.expected = (d[(0, 1)], d[(0, 2)], d[(1, 2)])
         self._expected_arr = np.array(self.expected)
+        self.time_offsets = (TimeOffsetEstimator(n, pixel_sigma=self.pixel_sigma,
+                                                 prior_sigma_s=time_offset_prior_s)
+                             if time_offset_prior_s > 0 else None)
         self.counters: Counter[str] = Counter()
         self.last_reason = ''
 
@@ -208,11 +214,16 @@ class Triangulator:
         offsets = layout_indices(tuple(counts))[6]
         weights = 1.0 / (sc * sc)
         X = None
+        pixel_velocity = None
         if self.track_gate_px > 0 and self._track is not None:
             tracked = self._from_track(stamp, P, uv, weights, counts, offsets, kmax)
             if tracked is not None:
                 sig, uv_c, wts, pred = tracked
                 mask = sig >= 0
+                pixel_velocity = self._pixel_velocity(stamp, P, pred)
+                if pixel_velocity is not None:
+                    uv_c = uv_c + self.time_offsets.corrections(sel, pixel_velocity) * \
+                        mask[..., None]
                 # the prediction is a few mm off (noisy velocity): one more iteration
                 # than from a DLT start reaches the same minimum
                 X, jtj, res = refine_points(P, uv_c, mask, pred,
@@ -239,6 +250,10 @@ class Triangulator:
                               clusters.weights[order])
             geometry_error = labelling.geometry_error
             mask = sig >= 0
+            pixel_velocity = self._pixel_velocity(stamp, P, clusters.points[order])
+            if pixel_velocity is not None:
+                uv_c = uv_c + self.time_offsets.corrections(sel, pixel_velocity) * \
+                    mask[..., None]
             X, jtj, res = refine_points(P, uv_c, mask, clusters.points[order],
                                         iterations=self.refine_iterations, weights=wts)
         rejected = 0
@@ -263,6 +278,8 @@ class Triangulator:
             X, jtj, res = refine_points(P, uv_c, mask, X, iterations=self.refine_iterations,
                                         weights=wts)
         counters['views_rejected'] += rejected
+        if pixel_velocity is not None:
+            self.time_offsets.update(sel, pixel_velocity, res, wts)
         self._track = None
         try:
             cov = np.linalg.inv(jtj) * (self.pixel_sigma * self.pixel_sigma)
@@ -291,6 +308,31 @@ class Triangulator:
                                    camera_counts=mask.sum(axis=1), residuals=residuals,
                                    rejected_views=rejected, geometry_error=geometry_error,
                                    views=views)
+
+    def _pixel_velocity(self, stamp: float, P: np.ndarray, X: np.ndarray) -> np.ndarray | None:
+        """(3, V, 2) px/s: the markers near ``X`` (3, 3) moving at the velocity of the
+        last two sets, seen by the cameras ``P``; None without offset estimation or
+        without a recent velocity.
+        """
+        if self.time_offsets is None or self._last is None or self._previous is None:
+            return None
+        last_t, last_x = self._last
+        prev_t, prev_x = self._previous
+        span = last_t - prev_t
+        if not (0.0 < span <= self.track_max_gap and 0.0 < stamp - last_t <= self.track_max_gap):
+            return None
+        step = 0.01  # s: the projection is linear to far below a pixel over 7 mm
+        ahead, _ = project_batch(P, X + (last_x - prev_x) * (step / span))
+        here, _ = project_batch(P, X)
+        return (ahead - here) / step
+
+    def offset_estimates(self) -> dict[int, float]:
+        """Estimated constant stamp offset (s) of every camera that has been estimated."""
+        if self.time_offsets is None:
+            return {}
+        est = self.time_offsets
+        return {cid: float(est.offsets[k]) for cid, k in self._index.items()
+                if est.updates[k] > 0}
 
     def reset_track(self) -> None:
         """Forget the markers of the previous set (the next set is searched from scratch)."""

@@ -48,6 +48,9 @@ SPECS = (
               100.0),
     ParamSpec('track_max_gap', 0.05, 'longest time between two sets for tracking', 's', 0.0,
               10.0),
+    ParamSpec('time_offset_prior_s', 0.003, 'prior sigma of the online estimate of each '
+              "camera's constant stamp offset (triangulation.time_offsets); 0 = off", 's', 0.0,
+              1.0, read_only=True),
     ParamSpec('roll_pitch_variance', 1e6, 'variance written for the unobserved roll and pitch',
               'rad^2', 0.0, 1e12),
     ParamSpec('max_future', 0.5, 'sets stamped further ahead of the node clock are dropped',
@@ -81,6 +84,7 @@ class TriangulatorNode(Node):
                                 z_range=(p['z_min'], p['z_max']), max_blobs=p['max_blobs'],
                                 refine_iterations=p['refine_iterations'],
                                 track_gate_px=p['track_gate_px'],
+                                time_offset_prior_s=p['time_offset_prior_s'],
                                 track_max_gap=p['track_max_gap'])
         self.diag = DiagnosticsReporter(self, 'triangulation')
         self.diag.counters = self.tri.counters

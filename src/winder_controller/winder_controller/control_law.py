@@ -25,7 +25,10 @@ w = v / R. Without saturation yaw - chi_d decays as exp(-k_theta t) and then
 e' = -v sin(atan(k e / R)), so e -> 0 monotonically from any start other than
 the centre itself: the same law is the "first phase" that drives onto the route.
 Linearised on the route the cross-track error decays with the time constant
-R / (k v) (1.14 s at the defaults k = 2.5, R = 2 m, v = 0.70 m/s).
+R / (k v) (4.1 s at the defaults k = 0.7, R = 2 m, v = 0.70 m/s). The gains are
+low on purpose: the loop closes through the estimator (its odometry is 30-200 ms
+behind the winder on a loaded host and smoothed by a stiff constant-jerk model);
+with k = 2.5, k_theta = 3 it fell into a limit cycle of the yaw rate (docs).
 
 The commands are then limited: |w| <= max_yaw_rate and |w| <= |v| tan(d_max) / L
 (the bicycle model's steering limit), and both v and w are rate-limited by the
@@ -51,12 +54,12 @@ class ControlGains:
 
     field_gain : k, dimensionless; approach angle atan(k e / R) (> 0)
     heading_gain : k_theta, 1/s; heading-error feedback (> 0). For a stable
-        cascade keep k_theta well above k v / R (the lateral rate), default 3.0
-        against 0.875 1/s.
+        cascade keep k_theta above k v / R (the lateral rate), default 1.0
+        against 0.245 1/s.
     """
 
-    field_gain: float = 2.5
-    heading_gain: float = 3.0
+    field_gain: float = 0.7
+    heading_gain: float = 1.0
 
     def __post_init__(self) -> None:
         require_positive('control gains', 'field_gain', self.field_gain)
@@ -74,9 +77,9 @@ class CommandLimits:
     """
 
     max_speed: float = 1.0
-    max_acceleration: float = 0.5
+    max_acceleration: float = 0.25
     max_yaw_rate: float = 1.0
-    max_yaw_acceleration: float = 2.0
+    max_yaw_acceleration: float = 0.5
     wheelbase: float = 0.5
     max_steering_angle: float = 0.6
 
