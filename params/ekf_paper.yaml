@@ -35,7 +35,7 @@ ekf_tracker:
     q_per_step: [0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001]
     # white-snap spectral densities of x, y, z and theta [m^2/s^7, rad^2/s^7], range 0.0 ..
     # 1.0e6
-    snap_density: [1.756292e-4, 1.756292e-4, 1.076261e-11, 1.320179e-10]
+    snap_density: [1.756292e-4, 1.756292e-4, 1.076261e-11, 8.000013e-5]
     # R = covariance sent with each measurement (else the fixed r_pose / r_marker) [-]
     use_measurement_covariance: false
     # fixed R diagonal of the pose mode (x y z theta) [m^2, rad^2], range 0.0 .. 1.0

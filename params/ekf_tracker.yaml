@@ -32,7 +32,7 @@ ekf_tracker:
     q_per_step: [0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001, 0.01, 0.01, 0.01, 0.001]
     # white-snap spectral densities of x, y, z and theta [m^2/s^7, rad^2/s^7], range 0.0 ..
     # 1.0e6
-    snap_density: [1.756292e-4, 1.756292e-4, 1.076261e-11, 1.320179e-10]
+    snap_density: [1.756292e-4, 1.756292e-4, 1.076261e-11, 8.000013e-5]
     # R = covariance sent with each measurement (else the fixed r_pose / r_marker) [-]
     use_measurement_covariance: true
     # fixed R diagonal of the pose mode (x y z theta) [m^2, rad^2], range 0.0 .. 1.0
@@ -43,7 +43,7 @@ ekf_tracker:
     gate_probability: 0.9999
     # factor on each measurement's own covariance (use_measurement_covariance) [-], range 0.001
     # .. 1000.0
-    measurement_cov_scale: 1.0
+    measurement_cov_scale: 2.0
     # this many gated measurements in a row re-initialise the filter (a jump) [-], range 1 ..
     # 100000
     max_consecutive_gated: 25

@@ -55,6 +55,8 @@ TUNED_MARKER_SIGMA_M = 0.003
 TUNED_RATE_HZ = 100.0
 TUNED_SPEED_IRREGULARITY = 0.01
 TUNED_LIFT_SIGMA_MPS = 0.001
+TUNED_YAW_RATE_IRREGULARITY = 0.002   # rad/s within TUNED_STEERING_HORIZON_S
+TUNED_STEERING_HORIZON_S = 1.0
 
 
 def tuned_snap_density(route: CircularRoute | None = None) -> tuple[float, float, float, float]:
@@ -67,6 +69,12 @@ def tuned_snap_density(route: CircularRoute | None = None) -> tuple[float, float
     * wobble: a speed irregularity of 1 % of the route speed per lap
       (``model.wobble_snap_density``); it enters x, y and, divided by r^2, theta
       (the yaw rate of a winder on the circle is v / r).
+    * theta, in addition: the route controller's steering corrections. In the full
+      simulated graph the true yaw rate wanders by 1.2-1.7 mrad/s (std over a run)
+      with a period of about a second; the density is that of a yaw rate moving by
+      2 mrad/s within 1 s, 20 sigma^2 / T^5 = 8e-5 rad^2/s^7 (``wobble_snap_density``).
+      The circle alone (theta = w t has no snap) would give 1.3e-10, a filter too stiff
+      to follow the steering: it gated the fixes of every correction and restarted.
     * z: the mandrel lift, a vertical speed sigma of 1 mm/s per lap.
     """
     route = route or CircularRoute()
@@ -75,16 +83,23 @@ def tuned_snap_density(route: CircularRoute | None = None) -> tuple[float, float
         TUNED_MARKER_SIGMA_M,
         TUNED_RATE_HZ)
     wobble = wobble_snap_densities(route)
-    return (circle + wobble[0], circle + wobble[1], wobble[2], wobble[3])
+    return (circle + wobble[0], circle + wobble[1], wobble[2],
+            wobble[3] + steering_snap_density())
 
 
 def wobble_snap_densities(route: CircularRoute | None = None
                           ) -> tuple[float, float, float, float]:
-    """The random part of the tuned densities: speed irregularity and lift (x, y, z, theta)."""
+    """The lap-scale random part of the tuned densities: speed irregularity and lift
+    (x, y, z, theta); the synthetic truth's wobble."""
     route = route or CircularRoute()
     wobble = model.wobble_snap_density(TUNED_SPEED_IRREGULARITY * route.speed, route.lap_period)
     lift = model.wobble_snap_density(TUNED_LIFT_SIGMA_MPS, route.lap_period)
     return (wobble, wobble, lift, wobble / route.radius ** 2)
+
+
+def steering_snap_density() -> float:
+    """Heading snap density (rad^2/s^7) of the route controller's steering corrections."""
+    return model.wobble_snap_density(TUNED_YAW_RATE_IRREGULARITY, TUNED_STEERING_HORIZON_S)
 
 
 @dataclass(frozen=True)

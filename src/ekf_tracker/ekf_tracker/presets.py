@@ -18,6 +18,15 @@ from ekf_tracker.filter import EkfConfig
 from lsvls_core.route import CircularRoute
 
 PRESETS = ('paper', 'tuned')
+
+#: R factor of the shipped tuned preset. A frame set's covariance is right for that set
+#: (mean marker d^2 4.3 against 3 on the live pipeline), but consecutive sets share
+#: frames -- each blob is interpolated between two frames, and every frame serves two
+#: epochs -- so their errors correlate (lag-1 correlation 0.4-0.7, measured on a recorded
+#: run) and a filter that takes them as independent is overconfident; with 2.0 the gated
+#: fixes of a run fell from 84-97 to 25-26 (three recorded runs). ``EkfConfig.tuned()``
+#: keeps 1.0: its synthetic stream has white errors.
+TUNED_COV_SCALE = 2.0
 CONFIG_SCALARS = ('process_model', 'use_measurement_covariance', 'r_marker', 'gate_probability',
                   'max_consecutive_gated', 'max_gap_s', 'history_s', 'backwards_reset_s',
                   'init_max_interval_s', 'measurement_cov_scale', 'init_fixes',
@@ -53,7 +62,7 @@ def preset_config(name: str, route: CircularRoute | None = None) -> EkfConfig:
     if name == 'paper':
         return EkfConfig.paper()
     if name == 'tuned':
-        return EkfConfig.tuned(route)
+        return EkfConfig.tuned(route, measurement_cov_scale=TUNED_COV_SCALE)
     raise ValueError(f'unknown preset {name!r} (one of {", ".join(PRESETS)})')
 
 
