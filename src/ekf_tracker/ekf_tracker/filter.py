@@ -90,7 +90,8 @@ def tuned_snap_density(route: CircularRoute | None = None) -> tuple[float, float
 def wobble_snap_densities(route: CircularRoute | None = None
                           ) -> tuple[float, float, float, float]:
     """The lap-scale random part of the tuned densities: speed irregularity and lift
-    (x, y, z, theta); the synthetic truth's wobble."""
+    (x, y, z, theta); the synthetic truth's wobble.
+    """
     route = route or CircularRoute()
     wobble = model.wobble_snap_density(TUNED_SPEED_IRREGULARITY * route.speed, route.lap_period)
     lift = model.wobble_snap_density(TUNED_LIFT_SIGMA_MPS, route.lap_period)
