@@ -45,14 +45,23 @@ def test_report_is_complete_and_states_every_goal(run):
         assert f'mean relative error {name} <' in md
         assert report['metrics'][name]['anova_f_critical'] > 6.0
     assert "## The paper's and the tuned EKF presets on the same measurements" in md
-    # The live loop on this 2-core machine: tracking and switching work in every run.
-    # The accuracy goals themselves (README, "Accuracy") are met in most runs but not
-    # all, so they are reported, not asserted; the filter's share of them is asserted
-    # deterministically on the recorded measurements below.
     assert report['samples'] > 1000
     assert report['coverage_fraction'] > 0.8
     assert 1.5 <= report['mean_awake'] <= 6.0
     assert report['position_rmse_m'] < 0.1
+
+
+def test_live_run_meets_the_accuracy_goals(run):
+    # the issue's goals on the live closed loop (README, "Accuracy goals")
+    out, _, _ = run
+    report = json.loads((out / 'report' / 'report.json').read_text())
+    missed = [f"{name}: {m['amplitude_relative_pct']:.3g} %"
+              for name, m in report['metrics'].items()
+              if not m['amplitude_relative_pct'] < GOAL_RELATIVE_ERROR_PCT[name]]
+    missed += [f"ANOVA {name}: F {m['anova_f']:.3g}" for name, m in report['metrics'].items()
+               if not m['anova_passes']]
+    assert not missed, missed
+    assert report['position_rmse_m'] <= GOAL_POSITION_RMSE_M
 
 
 def test_filter_meets_the_goals_on_the_recorded_measurements(run):
