@@ -243,9 +243,10 @@ def test_constant_stamp_offsets_are_estimated_and_compensated(site):
 
 
 def test_tracked_correspondences_equal_the_full_search(site):
+    # (without the stamp-offset estimate, which only the tracked path applies)
     kw = dict(start=0.5, stop=2.5, camera_ids=[1, 2, 3, 4], seed=13)
-    tracked = run(site, **kw)
-    searched = run(site, tri_kwargs={'track_gate_px': 0.0}, **kw)
+    tracked = run(site, tri_kwargs=NO_OFFSETS, **kw)
+    searched = run(site, tri_kwargs={'track_gate_px': 0.0, **NO_OFFSETS}, **kw)
     assert tracked.tri.counters['tracked'] >= 0.95 * tracked.solved
     assert searched.tri.counters['tracked'] == 0
     assert tracked.solved == searched.solved

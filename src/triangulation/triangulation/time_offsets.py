@@ -73,20 +73,25 @@ class TimeOffsetEstimator:
         residuals px (observation - projection, zero for unused views) and (3, V)
         weights (0 for unused views).
         """
-        num = -np.einsum('mv,mvk,mvk->v', weights, pixel_velocity, residuals)
-        den = np.einsum('mv,mvk,mvk->v', weights, pixel_velocity, pixel_velocity)
-        ok = den > 0.0
-        if not ok.any():
+        wv = pixel_velocity * weights[..., None]
+        num = (-(wv * residuals).sum(axis=(0, 2))).tolist()
+        den = (wv * pixel_velocity).sum(axis=(0, 2)).tolist()
+        # at most a handful of cameras: plain floats are faster than numpy here
+        offsets, variances, limit = self.offsets, self.variances, self.max_offset_s
+        used = [(int(c), n / d, self.pixel_var / d) for c, n, d in zip(cameras.tolist(), num, den)
+                if d > 0.0]
+        if not used:
             return
-        cams = cameras[ok]
-        p = self.variances[cams]
-        gain = p / (p + self.pixel_var / den[ok])
-        step = gain * num[ok] / den[ok]
+        steps, infos = [], []
+        for c, z, var_z in used:
+            p = variances[c]
+            gain = p / (p + var_z)
+            steps.append(gain * z)
+            infos.append(1.0 / p)
+            variances[c] = (1.0 - gain) * p + self.drift_var
+            self.updates[c] += 1
         # gauge: the information-weighted mean step is removed, so the common offset
         # (unobservable) stays where the prior put it and a known camera hardly moves
-        info = 1.0 / p
-        step -= float(info @ step) / float(info.sum())
-        self.offsets[cams] = np.clip(self.offsets[cams] + step, -self.max_offset_s,
-                                     self.max_offset_s)
-        self.variances[cams] = (1.0 - gain) * p + self.drift_var
-        self.updates[cams] += 1
+        mean = sum(i * st for i, st in zip(infos, steps)) / sum(infos)
+        for (c, _, _), st in zip(used, steps):
+            offsets[c] = min(max(offsets[c] + st - mean, -limit), limit)

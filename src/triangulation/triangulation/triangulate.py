@@ -111,6 +111,9 @@ class Triangulator:
         self._track: tuple[float, np.ndarray] | None = None
         self._last: tuple[float, np.ndarray] | None = None
         self._previous: tuple[float, np.ndarray] | None = None
+        # (cameras, 3, 2) px: the last set's markers projected into each camera (nan = not
+        # seen); the pixel velocities of the stamp-offset estimate come from it
+        self._last_proj = np.full((len(site.cameras), 3, 2), np.nan)
         self._index = {cid: k for k, cid in enumerate(site.camera_ids)}
         self._P = np.array([c.projection_matrix for c in site.cameras])
         self._size = np.array([[c.width, c.height] for c in site.cameras], dtype=float)
@@ -218,10 +221,14 @@ class Triangulator:
         if self.track_gate_px > 0 and self._track is not None:
             tracked = self._from_track(stamp, P, uv, weights, counts, offsets, kmax)
             if tracked is not None:
-                sig, uv_c, wts, pred = tracked
+                sig, uv_c, wts, pred, proj = tracked
                 mask = sig >= 0
-                pixel_velocity = self._pixel_velocity(stamp, P, pred)
-                if pixel_velocity is not None:
+                if self.time_offsets is not None:
+                    # (projection of the prediction - last projection) / dt; 0 for a
+                    # camera that did not see the last set
+                    moved = proj - self._last_proj[sel].transpose(1, 0, 2)
+                    dt = stamp - self._track[0]
+                    pixel_velocity = np.where(moved == moved, moved, 0.0) / dt  # nan -> 0
                     uv_c = uv_c + self.time_offsets.corrections(sel, pixel_velocity) * \
                         mask[..., None]
                 # the prediction is a few mm off (noisy velocity): one more iteration
@@ -250,10 +257,7 @@ class Triangulator:
                               clusters.weights[order])
             geometry_error = labelling.geometry_error
             mask = sig >= 0
-            pixel_velocity = self._pixel_velocity(stamp, P, clusters.points[order])
-            if pixel_velocity is not None:
-                uv_c = uv_c + self.time_offsets.corrections(sel, pixel_velocity) * \
-                    mask[..., None]
+            pixel_velocity = None   # no prediction: the offsets are used when tracking
             X, jtj, res = refine_points(P, uv_c, mask, clusters.points[order],
                                         iterations=self.refine_iterations, weights=wts)
         rejected = 0
@@ -303,28 +307,14 @@ class Triangulator:
         self._previous = (self._last if self._last is not None else None)
         self._last = (float(stamp), X)
         self._track = self._last
+        if self.time_offsets is not None:
+            self._last_proj[sel] = np.where(mask[..., None], uv_c - res,
+                                            np.nan).transpose(1, 0, 2)
         return TriangulationResult(stamp=float(stamp), markers=X, marker_covariances=cov,
                                    pose=pose, pose_covariance=pose_cov,
                                    camera_counts=mask.sum(axis=1), residuals=residuals,
                                    rejected_views=rejected, geometry_error=geometry_error,
                                    views=views)
-
-    def _pixel_velocity(self, stamp: float, P: np.ndarray, X: np.ndarray) -> np.ndarray | None:
-        """(3, V, 2) px/s: the markers near ``X`` (3, 3) moving at the velocity of the
-        last two sets, seen by the cameras ``P``; None without offset estimation or
-        without a recent velocity.
-        """
-        if self.time_offsets is None or self._last is None or self._previous is None:
-            return None
-        last_t, last_x = self._last
-        prev_t, prev_x = self._previous
-        span = last_t - prev_t
-        if not (0.0 < span <= self.track_max_gap and 0.0 < stamp - last_t <= self.track_max_gap):
-            return None
-        step = 0.01  # s: the projection is linear to far below a pixel over 7 mm
-        ahead, _ = project_batch(P, X + (last_x - prev_x) * (step / span))
-        here, _ = project_batch(P, X)
-        return (ahead - here) / step
 
     def offset_estimates(self) -> dict[int, float]:
         """Estimated constant stamp offset (s) of every camera that has been estimated."""
@@ -337,6 +327,7 @@ class Triangulator:
     def reset_track(self) -> None:
         """Forget the markers of the previous set (the next set is searched from scratch)."""
         self._track = self._last = self._previous = None
+        self._last_proj[:] = np.nan
 
     def _from_track(self, stamp: float, P: np.ndarray, uv: np.ndarray, weights: np.ndarray,
                     counts: list[int], offsets: np.ndarray, kmax: int):
@@ -384,7 +375,7 @@ class Triangulator:
         sig = np.where(ok, local[flat_a], -1)
         uv_c = uv[flat_a] * ok[..., None]
         wts = weights[flat_a] * ok
-        return sig, uv_c, wts, pred
+        return sig, uv_c, wts, pred, proj
 
     def _check_layout(self, X: np.ndarray) -> float | None:
         """Largest marker-distance mismatch (m) of (3, 3) p1, p2, p3, or None when the
