@@ -74,6 +74,19 @@ _PERMS = np.array(list(itertools.permutations(range(3))), dtype=int)  # (6, 3)
 
 
 @lru_cache(maxsize=256)
+def camera_slots(counts: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(N, kmax) global blob index of each camera's k-th blob (0 where the camera has
+    fewer) and the (N, kmax) mask of real entries, for a set with ``counts`` blobs per
+    camera (cached: sets repeat).
+    """
+    kmax = max(counts) if counts else 0
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+    k = np.arange(kmax)
+    valid = k[None, :] < np.array(counts)[:, None]
+    return np.where(valid, starts[:, None] + k[None, :], 0), valid
+
+
+@lru_cache(maxsize=256)
 def layout_indices(counts: tuple[int, ...]) -> tuple[np.ndarray, ...]:
     """Index arrays of a set with ``counts`` blobs per camera (cached: sets repeat).
 

@@ -74,24 +74,21 @@ class TimeOffsetEstimator:
         weights (0 for unused views).
         """
         wv = pixel_velocity * weights[..., None]
-        num = (-(wv * residuals).sum(axis=(0, 2))).tolist()
-        den = (wv * pixel_velocity).sum(axis=(0, 2)).tolist()
-        # at most a handful of cameras: plain floats are faster than numpy here
-        offsets, variances, limit = self.offsets, self.variances, self.max_offset_s
-        used = [(int(c), n / d, self.pixel_var / d) for c, n, d in zip(cameras.tolist(), num, den)
-                if d > 0.0]
-        if not used:
-            return
-        steps, infos = [], []
-        for c, z, var_z in used:
-            p = variances[c]
-            gain = p / (p + var_z)
-            steps.append(gain * z)
-            infos.append(1.0 / p)
-            variances[c] = (1.0 - gain) * p + self.drift_var
-            self.updates[c] += 1
+        num = -np.einsum('mvk,mvk->v', wv, residuals)
+        den = np.einsum('mvk,mvk->v', wv, pixel_velocity)
+        if not den.all():
+            keep = den > 0.0
+            if not keep.any():
+                return
+            cameras, num, den = cameras[keep], num[keep], den[keep]
+        p = self.variances[cameras]
+        gain = p / (p + self.pixel_var / den)
+        step = gain * (num / den)
         # gauge: the information-weighted mean step is removed, so the common offset
         # (unobservable) stays where the prior put it and a known camera hardly moves
-        mean = sum(i * st for i, st in zip(infos, steps)) / sum(infos)
-        for (c, _, _), st in zip(used, steps):
-            offsets[c] = min(max(offsets[c] + st - mean, -limit), limit)
+        info = 1.0 / p
+        step -= (info @ step) / info.sum()
+        self.offsets[cameras] = np.clip(self.offsets[cameras] + step, -self.max_offset_s,
+                                        self.max_offset_s)
+        self.variances[cameras] = (1.0 - gain) * p + self.drift_var
+        self.updates[cameras] += 1

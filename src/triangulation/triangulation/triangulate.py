@@ -26,7 +26,7 @@ import numpy as np
 
 from lsvls_core.markers import pose_from_markers, pose_jacobian
 from lsvls_core.rig import Site
-from triangulation.correspondence import find_clusters, label_markers, layout_indices
+from triangulation.correspondence import camera_slots, find_clusters, label_markers
 from triangulation.geometry import (
     fundamental_matrix,
     project_batch,
@@ -213,13 +213,11 @@ class Triangulator:
                 ids = [ids[c] for c in keep]
                 counts = [counts[c] for c in keep]
         P = self._P[sel]
-        kmax = max(counts)
-        offsets = layout_indices(tuple(counts))[6]
         weights = 1.0 / (sc * sc)
         X = None
         pixel_velocity = None
         if self.track_gate_px > 0 and self._track is not None:
-            tracked = self._from_track(stamp, P, uv, weights, counts, offsets, kmax)
+            tracked = self._from_track(stamp, P, uv, weights, counts)
             if tracked is not None:
                 sig, uv_c, wts, pred, proj = tracked
                 mask = sig >= 0
@@ -282,7 +280,8 @@ class Triangulator:
             X, jtj, res = refine_points(P, uv_c, mask, X, iterations=self.refine_iterations,
                                         weights=wts)
         counters['views_rejected'] += rejected
-        if pixel_velocity is not None:
+        if pixel_velocity is not None and counters['solved'] % 2:
+            # every other set: the offsets are constant, and the update costs ~18 us
             self.time_offsets.update(sel, pixel_velocity, res, wts)
         self._track = None
         try:
@@ -330,7 +329,7 @@ class Triangulator:
         self._last_proj[:] = np.nan
 
     def _from_track(self, stamp: float, P: np.ndarray, uv: np.ndarray, weights: np.ndarray,
-                    counts: list[int], offsets: np.ndarray, kmax: int):
+                    counts: list[int]):
         """Correspondences from the markers of the previous set, or None.
 
         The previous markers, moved at the velocity of the last two sets, are
@@ -352,27 +351,19 @@ class Triangulator:
                 pred = last_x + (last_x - prev_x) * (dt / span)
         n = P.shape[0]
         proj, w = project_batch(P, pred)  # (3, N, 2), (3, N)
-        cam, local = layout_indices(tuple(counts))[:2]
-        diff = proj[:, cam, :] - uv  # (3, M, 2): each blob against its camera's projections
-        dist = np.sqrt((diff * diff).sum(axis=2)).tolist()
-        front = (w > 0).tolist()
-        cams = cam.tolist()
-        gate = self.track_gate_px
-        flat = [[-1] * n for _ in range(3)]
-        for m in range(3):
-            best = [gate] * n
-            row, fm, frm = dist[m], flat[m], front[m]
-            for b, c in enumerate(cams):
-                if row[b] <= best[c] and frm[c]:
-                    best[c] = row[b]
-                    fm[c] = b
-        used = [b for fm in flat for b in fm if b >= 0]
-        if len(set(used)) != len(used) or min(n - fm.count(-1) for fm in flat) < 2:
+        slot, valid = camera_slots(tuple(counts))  # (N, kmax)
+        diff = proj[:, :, None, :] - uv[slot][None]  # (3, N, kmax, 2)
+        dist2 = np.where(valid, (diff * diff).sum(axis=3), np.inf)
+        nearest = dist2.argmin(axis=2)  # (3, N): each marker's nearest blob per camera
+        best = np.take_along_axis(dist2, nearest[..., None], axis=2)[..., 0]
+        ok = (best <= self.track_gate_px ** 2) & (w > 0)
+        if ok.sum(axis=1).min() < 2:
             return None
-        flat_a = np.array(flat)
-        ok = flat_a >= 0
-        flat_a = np.where(ok, flat_a, 0)
-        sig = np.where(ok, local[flat_a], -1)
+        flat_a = slot[np.arange(n)[None, :], nearest]
+        taken = flat_a[ok]
+        if np.unique(taken).size != taken.size:
+            return None   # two markers on one blob
+        sig = np.where(ok, nearest, -1)
         uv_c = uv[flat_a] * ok[..., None]
         wts = weights[flat_a] * ok
         return sig, uv_c, wts, pred, proj

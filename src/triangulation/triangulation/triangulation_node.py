@@ -138,10 +138,12 @@ class TriangulatorNode(Node):
         return None
 
     def update_values(self) -> None:
-        """Refresh diagnostic values: residuals per camera, last rejection."""
+        """Refresh diagnostic values: residuals and stamp offsets per camera, last rejection."""
         d = self.diag
         for cid, r in sorted(self._residuals.items()):
             d.set_value(f'camera_{cid:02d}_residual_px', r)
+        for cid, offset in sorted(self.tri.offset_estimates().items()):
+            d.set_value(f'camera_{cid:02d}_time_offset_ms', round(offset * 1e3, 3))
         if self.tri.last_reason:
             d.set_value('last_rejection', self.tri.last_reason)
         rejected = sum(v for k, v in self.tri.counters.items()
