@@ -251,7 +251,8 @@ def test_nodes_start_with_their_params_file_and_stop_cleanly(module, banner):
                 break
         assert any(banner in line for line in lines), ''.join(lines)
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30.0) == 0
+        rest = proc.communicate(timeout=30.0)[0]
+        assert proc.returncode == 0, ''.join(lines) + rest
     finally:
         if proc.poll() is None:
             proc.kill()

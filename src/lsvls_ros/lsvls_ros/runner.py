@@ -73,6 +73,10 @@ def run_node(factory: Callable[[], Node], *, executable: str, summary: str,
             raise
     finally:
         if node is not None:
-            node.destroy_node()
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - a context already shut down by Ctrl-C
+                if rclpy.ok():
+                    raise
         rclpy.try_shutdown()
     return code
