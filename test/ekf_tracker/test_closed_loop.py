@@ -84,14 +84,14 @@ def test_tuned_ekf_in_the_loop_tracks_and_steers(start):
 
 if __name__ == '__main__':
     base = EkfConfig.tuned()
-    configs = {'tuned': base, 'tuned, theta q 1e-5': base.with_(
-        snap_density=base.snap_density[:3] + (1e-5,)), 'paper': EkfConfig.paper()}
+    configs = {'tuned': base, 'tuned, theta density 1.3e-10 (bare circle)': base.with_(
+        snap_density=base.snap_density[:3] + (1.32e-10,)), 'paper': EkfConfig.paper()}
     for start in ('route', 'outside'):
         for name, cfg in configs.items():
-            log, outcomes, res = closed_loop(cfg, start)
+            log, outcomes, res = closed_loop(cfg, start, duration=60.0)
             cross = np.hypot(res.x, res.y) - ROUTE.radius
-            ct = 1e3 * np.sqrt(np.mean(cross[res.t > 15.0] ** 2))
-            for lo, hi in ((0.0, 5.0), (15.0, 40.0)):
+            ct = 1e3 * np.sqrt(np.mean(cross[res.t > 40.0] ** 2))
+            for lo, hi in ((0.0, 5.0), (15.0, 60.0)):
                 e = errors(log, lo, hi)
                 print(f'| {start} | {name} | {lo:.0f}-{hi:.0f} s | {e["pos_mm"]:.2f} | '
                       f'{e["theta_mrad"]:.2f} | {e["v_mmps"]:.1f} | {e["w_mradps"]:.1f} | '
