@@ -24,6 +24,11 @@ ekf_tracker:
     # variance written for roll, pitch, wx, wy (not estimated: planar winder) [rad^2,
     # rad^2/s^2], range 0.0 .. 1.0e12
     unobserved_variance: 1.0e6
+    # added to the published x, y and yaw variances (odom, pose_predicted; not to the filter):
+    # the error the filter cannot see, the triangulation's error correlated over tenths of a
+    # second (measured on the simulated graph: 0.35-0.53 mm, 0.38-0.64 mrad) [m^2, m^2, rad^2],
+    # range 0.0 .. 1.0
+    pose_variance_floor: [2.5e-7, 2.5e-7, 3.6e-7]
     # white_snap: Q from continuous white snap with snap_density; per_step: Q = diag(q_per_step)
     # once per prediction (paper) [-] (white_snap | per_step)
     process_model: 'white_snap'

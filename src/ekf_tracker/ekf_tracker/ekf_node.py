@@ -18,6 +18,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
+from ekf_tracker import model
 from ekf_tracker.conversions import (
     markers_from_cloud,
     MessageError,
@@ -52,6 +53,11 @@ SPECS = (
               read_only=True),
     ParamSpec('unobserved_variance', 1e6, 'variance written for roll, pitch, wx, wy (not '
               'estimated: planar winder)', 'rad^2, rad^2/s^2', 0.0, 1e12, read_only=True),
+    ParamSpec('pose_variance_floor', [2.5e-7, 2.5e-7, 3.6e-7], 'added to the published x, y '
+              'and yaw variances (odom, pose_predicted; not to the filter): the error the '
+              "filter cannot see, the triangulation's error correlated over tenths of a second "
+              '(measured on the simulated graph: 0.35-0.53 mm, 0.38-0.64 mrad)', 'm^2, m^2, rad^2',
+              0.0, 1.0, read_only=True),
     ParamSpec('process_model', 'white_snap', 'white_snap: Q from continuous white snap with '
               'snap_density; per_step: Q = diag(q_per_step) once per prediction (paper)',
               choices=('white_snap', 'per_step'), read_only=True),
@@ -121,6 +127,11 @@ class EkfNode(Node):
         self._frame = p['frame_id']
         self._child = p['child_frame_id']
         self._unobserved = p['unobserved_variance']
+        floor = [float(v) for v in p['pose_variance_floor']]
+        if len(floor) != 3:
+            raise ParameterError('pose_variance_floor: needs 3 values (x, y, yaw)')
+        self._floor = np.zeros((model.DIM_X, model.DIM_X))
+        self._floor[[0, 1, 3], [0, 1, 3]] = floor
         self._last_pub = -math.inf
         self._accepted_in_period = 0
         self._published_in_period = 0
@@ -196,16 +207,16 @@ class EkfNode(Node):
             self.get_logger().error('ekf state not finite: filter reset')
             ekf.reset()
             return
-        self.odom_pub.publish(odometry_from_filter(t_pub, self._frame, self._child, mean, cov,
-                                                   self._unobserved))
+        self.odom_pub.publish(odometry_from_filter(t_pub, self._frame, self._child, mean,
+                                                   cov + self._floor, self._unobserved))
         self._last_pub = t_pub
         self._published_in_period += 1
         if self.pred_pub is not None:
             t_ahead = t_pub + self._p['lookahead_s']
             m2, c2 = ekf.predict_at(t_ahead)
             if np.isfinite(m2).all() and np.isfinite(c2).all():
-                self.pred_pub.publish(pose_msg_from_state(t_ahead, self._frame, m2, c2,
-                                                          self._unobserved))
+                self.pred_pub.publish(pose_msg_from_state(t_ahead, self._frame, m2,
+                                                          c2 + self._floor, self._unobserved))
 
     def _on_diagnostics(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
