@@ -112,13 +112,14 @@ def reprojection_jacobian(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.
 
 def refine_points(P: np.ndarray, uv: np.ndarray, mask: np.ndarray, X0: np.ndarray, *,
                   iterations: int = 1, weights: np.ndarray | None = None,
-                  max_step_m: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  max_step_m: float = 0.05, with_inverse: bool = False):
     """Gauss-Newton minimisation of the (weighted) reprojection error, batched over B points.
 
     ``P`` (B, V, 3, 4) or (V, 3, 4); ``weights`` (B, V) inverse variance scale of
     each view (1 = nominal pixel noise), default 1. Returns (X (B, 3) m,
     J^T W J (B, 3, 3) in px^-2 m^-2 units of the nominal noise, residuals
-    (B, V, 2) px, zero for masked views).
+    (B, V, 2) px, zero for masked views), and with ``with_inverse`` also
+    (J^T W J)^-1 (B, 3, 3) (the covariance divided by the pixel variance).
 
     J^T W J and the residuals come from the last linearisation (the residuals
     moved by the last step, r - J dx): from a DLT start the step is a fraction of
@@ -130,18 +131,28 @@ def refine_points(P: np.ndarray, uv: np.ndarray, mask: np.ndarray, X0: np.ndarra
     b = X.shape[0]
     wts = mask.astype(float) if weights is None else np.where(mask, weights, 0.0)
     mcol = mask[..., None]
-    for it in range(max(iterations, 1)):
+    inverse = None
+    last = max(iterations, 1) - 1
+    for it in range(last + 1):
         proj, _, J = reprojection_jacobian(P, X)
         r = np.where(mcol, uv - proj, 0.0)
         Jf = J.reshape(b, -1, 3)  # (B, 2V, 3): rows u, v of each view
         JWt = (J * wts[..., None, None]).reshape(b, -1, 3).transpose(0, 2, 1)
         JtJ = JWt @ Jf
-        if it >= iterations:
+        if iterations <= 0:
             break
-        dx = np.linalg.solve(JtJ, JWt @ r.reshape(b, -1, 1))  # (B, 3, 1)
-        dx[(np.abs(dx) > max_step_m).any(axis=1)[:, 0]] = 0.0
+        if it == last and with_inverse:
+            inverse = np.linalg.inv(JtJ)
+            dx = inverse @ (JWt @ r.reshape(b, -1, 1))  # (B, 3, 1)
+        else:
+            dx = np.linalg.solve(JtJ, JWt @ r.reshape(b, -1, 1))
+        if float(np.abs(dx).max()) > max_step_m:
+            dx[(np.abs(dx) > max_step_m).any(axis=1)[:, 0]] = 0.0
         X += dx[..., 0]
-        r = r - (Jf @ dx).reshape(r.shape) * mcol
+        if it == last:
+            r = r - (Jf @ dx).reshape(r.shape) * mcol
+    if with_inverse:
+        return X, JtJ, r, (np.linalg.inv(JtJ) if inverse is None else inverse)
     return X, JtJ, r
 
 

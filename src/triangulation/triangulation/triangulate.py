@@ -231,8 +231,10 @@ class Triangulator:
                         mask[..., None]
                 # the prediction is a few mm off (noisy velocity): one more iteration
                 # than from a DLT start reaches the same minimum
-                X, jtj, res = refine_points(P, uv_c, mask, pred,
-                                            iterations=self.refine_iterations + 1, weights=wts)
+                refined = self._refine(P, uv_c, mask, pred, self.refine_iterations + 1, wts)
+                if refined is None:
+                    return self._reject('degenerate_geometry')
+                X, res, jtj_inv = refined
                 geometry_error = self._check_layout(X)
                 if geometry_error is None:
                     X = None
@@ -256,8 +258,11 @@ class Triangulator:
             geometry_error = labelling.geometry_error
             mask = sig >= 0
             pixel_velocity = None   # no prediction: the offsets are used when tracking
-            X, jtj, res = refine_points(P, uv_c, mask, clusters.points[order],
-                                        iterations=self.refine_iterations, weights=wts)
+            refined = self._refine(P, uv_c, mask, clusters.points[order],
+                                   self.refine_iterations, wts)
+            if refined is None:
+                return self._reject('degenerate_geometry')
+            X, res, jtj_inv = refined
         rejected = 0
         # reprojection gate: drop the worst view while it is out of the gate
         gate2 = self.reprojection_gate_px * self.reprojection_gate_px
@@ -277,17 +282,16 @@ class Triangulator:
                 wts[m, worst[m]] = 0.0
                 rejected += 1
             sig = np.where(mask, sig, -1)
-            X, jtj, res = refine_points(P, uv_c, mask, X, iterations=self.refine_iterations,
-                                        weights=wts)
+            refined = self._refine(P, uv_c, mask, X, self.refine_iterations, wts)
+            if refined is None:
+                return self._reject('degenerate_geometry')
+            X, res, jtj_inv = refined
         counters['views_rejected'] += rejected
         if pixel_velocity is not None and counters['solved'] % 2:
             # every other set: the offsets are constant, and the update costs ~18 us
             self.time_offsets.update(sel, pixel_velocity, res, wts)
         self._track = None
-        try:
-            cov = np.linalg.inv(jtj) * (self.pixel_sigma * self.pixel_sigma)
-        except np.linalg.LinAlgError:
-            return self._reject('degenerate_geometry')
+        cov = jtj_inv * (self.pixel_sigma * self.pixel_sigma)
         if not (math.isfinite(float(X.sum())) and math.isfinite(float(cov.sum()))):
             return self._reject('degenerate_geometry')
         pose = pose_from_markers(X)
@@ -314,6 +318,19 @@ class Triangulator:
                                    camera_counts=mask.sum(axis=1), residuals=residuals,
                                    rejected_views=rejected, geometry_error=geometry_error,
                                    views=views)
+
+    @staticmethod
+    def _refine(P: np.ndarray, uv: np.ndarray, mask: np.ndarray, X0: np.ndarray,
+                iterations: int, weights: np.ndarray):
+        """``refine_points`` -> (X, residuals, (J^T W J)^-1), or None for a singular
+        geometry (all views of a marker on one ray).
+        """
+        try:
+            X, _, res, jtj_inv = refine_points(P, uv, mask, X0, iterations=iterations,
+                                               weights=weights, with_inverse=True)
+        except np.linalg.LinAlgError:
+            return None
+        return X, res, jtj_inv
 
     def offset_estimates(self) -> dict[int, float]:
         """Estimated constant stamp offset (s) of every camera that has been estimated."""
