@@ -84,3 +84,20 @@ def test_weights_scale_the_information():
     _, jtj1, _ = refine_points(P, uv, mask, X0)
     _, jtj2, _ = refine_points(P, uv, mask, X0, weights=np.full((1, 4), 2.0))
     assert np.allclose(jtj2, 2 * jtj1)
+
+
+def test_inverse_is_that_of_the_returned_information_and_one_view_is_singular():
+    uv = project(np.array([2.0, 0.0, 0.3]))[None]
+    mask = np.ones((1, 4), dtype=bool)
+    X0 = dlt_triangulate(P[None], uv, mask) + 0.002
+    X, jtj, res, inv = refine_points(P, uv, mask, X0, iterations=2, with_inverse=True)
+    assert np.allclose(inv @ jtj, np.eye(3)[None], atol=1e-9)
+    assert np.allclose(refine_points(P, uv, mask, X0, iterations=2)[0], X)
+    # a single view (the others masked) cannot fix a point: LinAlgError, which the
+    # triangulator turns into a counted 'degenerate_geometry'
+    one = np.zeros((1, 4), dtype=bool)
+    one[0, 0] = True
+    with pytest.raises(np.linalg.LinAlgError):
+        refine_points(P, uv, one, X0, with_inverse=True)
+    from triangulation.triangulate import Triangulator
+    assert Triangulator._refine(P, uv, one, X0, 1, one.astype(float)) is None
