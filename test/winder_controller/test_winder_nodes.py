@@ -134,8 +134,11 @@ def test_watchdog_stops_the_winder_on_the_simulators_clock():
         assert spin_until(ex, lambda: relay['last'] is not None
                           and relay['last']['v_forward'] > 0.3, 120.0), (sim.poll(), ctl.poll())
         # fixed simulated steps of 1/rate = 5 ms: ground truth at 200 Hz of simulated time
-        diffs = np.diff(stamps)
-        assert np.allclose(diffs, 0.005, atol=1e-6)
+        # (a sample the loaded probe missed shows as a gap of whole steps: keep-last QoS)
+        steps = np.diff(stamps) / 0.005
+        whole = np.round(steps)
+        assert np.allclose(steps, whole, atol=2e-4) and (whole >= 1).all(), steps
+        assert np.mean(whole == 1) > 0.95, steps
         assert clocks and stamp_to_seconds(clocks[-1].clock) >= stamps[0]
 
         relay['on'] = False
