@@ -238,7 +238,7 @@ class EkfNode(Node):
         self._accepted_in_period = self._published_in_period = 0
         self._nis_period = [0.0, 0]
         if not ekf.initialised:
-            diag.set_status(WARN, 'waiting for two fixes')
+            diag.set_status(WARN, 'waiting for the initialising fixes')
         elif now - ekf.last_accept_time > self._p['publish_timeout_s']:
             diag.set_status(WARN, f'no measurement for {now - ekf.last_accept_time:.1f} s')
         else:

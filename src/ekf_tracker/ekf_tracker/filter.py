@@ -22,10 +22,11 @@ Conventions
   (``reset_time_backwards``).
 * A gap longer than ``max_gap_s`` since the last accepted measurement, or
   ``max_consecutive_gated`` gated measurements in a row (a jump), restarts the
-  filter from the new fixes (``reset_gap`` / ``reset_jump``).
-* Initialisation needs two fixes less than ``init_max_interval_s`` apart:
-  position from the second, velocity from their difference, higher derivatives
-  zero with the prior sigmas of the config.
+  filter: from the new fixes (``reset_gap``) or from those gated fixes (``reset_jump``).
+* Initialisation: a weighted least-squares fit of position, velocity and
+  acceleration over the first ``init_fixes`` fixes (or fewer spanning
+  ``init_span_s``) within ``init_max_interval_s``; jerks zero with the prior
+  sigma of the config.
 """
 
 from __future__ import annotations
@@ -268,7 +269,7 @@ class WinderEkf:
     # ------------------------------------------------------------ public state
     @property
     def initialised(self) -> bool:
-        """True once the filter has a state (two fixes seen)."""
+        """True once the filter has a state (its initialising fixes seen)."""
         return self._initialised
 
     @property
