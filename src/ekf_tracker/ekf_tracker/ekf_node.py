@@ -27,7 +27,7 @@ from ekf_tracker.conversions import (
     pose_msg_from_state,
 )
 from ekf_tracker.filter import EkfConfig, PAPER_Q_STEP, PAPER_R_POSE, tuned_snap_density, WinderEkf
-from ekf_tracker.presets import CONFIG_SCALARS, CONFIG_TUPLES
+from ekf_tracker.presets import CONFIG_SCALARS, CONFIG_TUPLES, preset_config
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import RELIABLE_QOS
@@ -35,7 +35,7 @@ from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 
 NODE_NAME = 'ekf_tracker'
-_TUNED = EkfConfig.tuned()
+_TUNED = preset_config('tuned')  # the node's defaults are the tuned preset
 
 SPECS = (
     ParamSpec('rig_file', '', 'site file giving the marker layout; empty = params/rig.yaml',

@@ -451,6 +451,8 @@ class WinderEkf:
         self._p = snap.p.copy()
         self._last_accept_t = snap.last_accept_t
         self._consecutive_gated = snap.consecutive_gated
+        # the gated run is state too: what was gated after the snapshot is re-stepped
+        self._gated_run = [m for m in self._gated_run if m.t <= snap.t]
 
     def _ingest(self, meas: _Measurement) -> str:
         cfg = self.config
@@ -509,8 +511,7 @@ class WinderEkf:
             poses.append(pose)
             variances.append(np.diag(cov))
         z = np.array(poses)                                        # (N, 4)
-        z[:, 3] = z[0, 3] + np.concatenate(
-            ([0.0], np.cumsum([model.wrap_pi(float(d)) for d in np.diff(z[:, 3])])))
+        z[:, 3] = np.unwrap(z[:, 3])
         w = 1.0 / np.maximum(np.array(variances), cfg.min_variance)  # (N, 4)
         tau = np.array([m.t for m in fixes]) - fixes[-1].t
         basis = np.column_stack([np.ones_like(tau), tau, 0.5 * tau * tau])  # (N, 3)
