@@ -65,6 +65,7 @@ import numpy as np
 from camera_scheduler.prediction import predict_trajectory, WinderEstimate
 from camera_scheduler.sector import derive_sector_table, SectorTable
 from camera_scheduler.visibility import blobs_match, FootprintModel
+from lsvls_core.config import require_positive
 from lsvls_core.rig import Site
 
 POLICIES = ('footprint', 'sector')
@@ -137,17 +138,14 @@ class SchedulerConfig:
         for name, value in self.__dict__.items():
             if isinstance(value, float) and not math.isfinite(value):
                 raise ValueError(f'{name} must be finite, got {value!r}')
-        positive = ('horizon_step_s', 'frame_rate_hz', 'good_frame_timeout_s',
-                    'odom_timeout_s', 'lost_sigma_m')
-        for name in positive:
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}')
+        for name in ('horizon_step_s', 'frame_rate_hz', 'good_frame_timeout_s',
+                     'odom_timeout_s', 'lost_sigma_m'):
+            require_positive('scheduler config', name, getattr(self, name))
         for name in ('wake_up_time_s', 'horizon_margin_s', 'k_sigma', 'min_on_s',
                      'min_off_s', 'wake_timeout_s',
                      'release_lookahead_s', 'handover_hold_s', 'retry_after_s', 'blob_gate_px',
                      'accel_sigma', 'yaw_accel_sigma', 'sector_hysteresis_deg'):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
+            require_positive('scheduler config', name, getattr(self, name), allow_zero=True)
         if self.min_cameras < 1 or self.fail_frames < 1:
             raise ValueError('min_cameras and fail_frames must be >= 1')
 

@@ -41,6 +41,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from ekf_tracker import model
+from lsvls_core.config import require_positive
 from lsvls_core.markers import MarkerLayout, pose_from_markers, pose_jacobian
 from lsvls_core.route import CircularRoute
 
@@ -168,15 +169,11 @@ class EkfConfig:
             values = getattr(self, name)
             if len(values) != size or not all(math.isfinite(v) and v >= 0 for v in values):
                 raise ValueError(f'ekf: {name} must be {size} finite values >= 0, got {values!r}')
-        if not (math.isfinite(self.measurement_cov_scale) and self.measurement_cov_scale > 0):
-            raise ValueError('ekf: measurement_cov_scale must be positive')
         if not 0.0 < self.gate_probability <= 1.0:
             raise ValueError('ekf: gate_probability must be in (0, 1]')
-        for name in ('max_gap_s', 'history_s', 'backwards_reset_s', 'init_max_interval_s',
-                     'init_span_s',
-                     'r_marker', 'min_variance'):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
-                raise ValueError(f'ekf: {name} must be positive and finite')
+        for name in ('measurement_cov_scale', 'max_gap_s', 'history_s', 'backwards_reset_s',
+                     'init_max_interval_s', 'init_span_s', 'r_marker', 'min_variance'):
+            require_positive('ekf', name, getattr(self, name))
         if self.max_consecutive_gated < 1:
             raise ValueError('ekf: max_consecutive_gated must be >= 1')
         if self.init_fixes < 2:

@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lsvls_core.config import require_positive
+
 
 class TimeOffsetEstimator:
     """Per-camera constant stamp offsets (s) of the cameras at indices 0 .. n-1.
@@ -50,10 +52,10 @@ class TimeOffsetEstimator:
 
     def __init__(self, n_cameras: int, *, pixel_sigma: float, prior_sigma_s: float = 0.003,
                  drift_sigma_s: float = 1e-5, max_offset_s: float = 0.02) -> None:
-        if not (pixel_sigma > 0.0 and prior_sigma_s > 0.0 and drift_sigma_s >= 0.0
-                and max_offset_s > 0.0):
-            raise ValueError('time offsets: pixel_sigma, prior_sigma_s, max_offset_s must be '
-                             '> 0 and drift_sigma_s >= 0')
+        for name, value in (('pixel_sigma', pixel_sigma), ('prior_sigma_s', prior_sigma_s),
+                            ('max_offset_s', max_offset_s)):
+            require_positive('time offsets', name, value)
+        require_positive('time offsets', 'drift_sigma_s', drift_sigma_s, allow_zero=True)
         self.pixel_var = float(pixel_sigma) ** 2
         self.drift_var = float(drift_sigma_s) ** 2
         self.max_offset_s = float(max_offset_s)
