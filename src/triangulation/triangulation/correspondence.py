@@ -80,7 +80,7 @@ def camera_slots(counts: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     camera (cached: sets repeat).
     """
     kmax = max(counts) if counts else 0
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+    starts = layout_indices(counts)[6]
     k = np.arange(kmax)
     valid = k[None, :] < np.array(counts)[:, None]
     return np.where(valid, starts[:, None] + k[None, :], 0), valid
