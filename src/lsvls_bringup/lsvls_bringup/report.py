@@ -188,6 +188,15 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
 
 
 # ------------------------------------------------------------------ figures
+def _save(fig, out: Path, name: str) -> str:
+    """Write ``fig`` as out/name (PNG, 110 dpi), close it, return ``name``."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
 def _figures(out: Path, site: Site, truth: Series, est: Series, sched: list) -> list[str]:
     import matplotlib
     matplotlib.use('Agg')
@@ -206,10 +215,7 @@ def _figures(out: Path, site: Site, truth: Series, est: Series, sched: list) -> 
     for ax in axes[-1]:
         ax.set_xlabel('time [s]')
     fig.suptitle('Truth vs estimate (paper Fig. 7)')
-    fig.tight_layout()
-    fig.savefig(out / 'fig7_truth_vs_estimate.png', dpi=110)
-    plt.close(fig)
-    names.append('fig7_truth_vs_estimate.png')
+    names.append(_save(fig, out, 'fig7_truth_vs_estimate.png'))
     # Figure 8: relative errors over time (amplitude-normalised).
     fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
     for ax, name in zip(axes.T.ravel(), SIGNALS):
@@ -220,10 +226,7 @@ def _figures(out: Path, site: Site, truth: Series, est: Series, sched: list) -> 
     for ax in axes[-1]:
         ax.set_xlabel('time [s]')
     fig.suptitle('Relative errors over time (paper Fig. 8, amplitude-normalised)')
-    fig.tight_layout()
-    fig.savefig(out / 'fig8_relative_errors.png', dpi=110)
-    plt.close(fig)
-    names.append('fig8_relative_errors.png')
+    names.append(_save(fig, out, 'fig8_relative_errors.png'))
     # Figure 6b: camera time schedule.
     fig, ax = plt.subplots(figsize=(11, 5))
     if sched:
@@ -237,10 +240,7 @@ def _figures(out: Path, site: Site, truth: Series, est: Series, sched: list) -> 
     ax.set_ylabel('camera')
     ax.set_title('Awake cameras over time (paper Fig. 6b)')
     ax.grid(alpha=0.3, axis='x')
-    fig.tight_layout()
-    fig.savefig(out / 'fig6b_camera_schedule.png', dpi=110)
-    plt.close(fig)
-    names.append('fig6b_camera_schedule.png')
+    names.append(_save(fig, out, 'fig6b_camera_schedule.png'))
     # Top view with footprints.
     fig, ax = plt.subplots(figsize=(7.5, 7.5))
     for cam in site.cameras:
@@ -256,10 +256,7 @@ def _figures(out: Path, site: Site, truth: Series, est: Series, sched: list) -> 
     ax.set_ylabel('y [m]')
     ax.legend()
     ax.set_title('Trajectory from above; camera footprints on the marker plane')
-    fig.tight_layout()
-    fig.savefig(out / 'top_view.png', dpi=110)
-    plt.close(fig)
-    names.append('top_view.png')
+    names.append(_save(fig, out, 'top_view.png'))
     return names
 
 
