@@ -49,6 +49,8 @@ def test_report_is_complete_and_states_every_goal(run):
     assert report['coverage_fraction'] > 0.8
     assert 1.5 <= report['mean_awake'] <= 6.0
     assert report['position_rmse_m'] < 0.1
+    assert 0.0 < report['latency_ms']['capture_to_odom_mean'] < 1000.0
+    assert 'Latency capture to odom mean' in md
 
 
 def test_live_run_meets_the_accuracy_goals(run):

@@ -166,11 +166,24 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
         covered.append(seeing >= 2)
     latency = {}
     poses = contents.by_topic(POSE_MEASURED)
+    odoms = contents.by_topic(ODOM)
     if poses:
-        lat = np.array([m.t_ns * 1e-9 - _stamp(m.decode()) for m in poses])
+        pose_rx = np.array([m.t_ns * 1e-9 for m in poses])
+        pose_stamp = np.array([_stamp(m.decode()) for m in poses])
+        lat = pose_rx - pose_stamp
         latency['capture_to_pose_measured_mean'] = float(lat.mean() * 1e3)
         latency['capture_to_pose_measured_p95'] = float(np.percentile(lat, 95) * 1e3)
-    odoms = contents.by_topic(ODOM)
+        if odoms:
+            # age of the newest capture an odometry message can contain when it arrives:
+            # its receipt minus the newest set epoch whose pose had arrived before it
+            order = np.argsort(pose_rx, kind='stable')
+            newest = np.maximum.accumulate(pose_stamp[order])
+            odom_rx = np.array([m.t_ns * 1e-9 for m in odoms])
+            k = np.searchsorted(pose_rx[order], odom_rx, side='right') - 1
+            age = odom_rx[k >= 0] - newest[k[k >= 0]]
+            if age.size:
+                latency['capture_to_odom_mean'] = float(age.mean() * 1e3)
+                latency['capture_to_odom_p95'] = float(np.percentile(age, 95) * 1e3)
     if odoms:
         lat = np.array([m.t_ns * 1e-9 - _stamp(m.decode()) for m in odoms[::10]])
         latency['odom_stamp_to_receipt_mean'] = float(lat.mean() * 1e3)
@@ -408,6 +421,9 @@ def write_report(report: RunReport, truth: Series, est: Series, sched: list, sit
            '* ANOVA: one-way, groups truth and estimate, α = 0.01, critical F(0.99; 1, 2n − 2); '
            "the verdict uses 250 evenly spaced samples (the paper's critical value 6.69 is "
            'F(0.99; 1, 2n − 2) for n ≈ 250), the F of all samples is listed beside it;',
+           '* latency capture → odom: when an odometry message arrives, its receipt time '
+           'minus the epoch of the newest frame set whose pose had arrived before it (the '
+           'age of the newest camera data it can hold);',
            '* evaluation starts 6 s after the first odometry (the start from rest).',
            '', '## Figures', '']
     md += [f'![{name}]({name})' for name in figures]
