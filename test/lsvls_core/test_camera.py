@@ -7,7 +7,7 @@ import pytest
 
 from lsvls_core.camera import focal_lengths_from_fov, PinholeCamera, rotation_look_at
 from lsvls_core.config import ConfigError
-from lsvls_core.markers import MarkerLayout, pose_from_markers, pose_jacobian
+from lsvls_core.markers import MarkerLayout, pose_covariance, pose_from_markers, pose_jacobian
 from lsvls_core.rig import load_site, site_from_dict, site_to_dict
 from lsvls_core.rig_design import route_coverage
 
@@ -151,3 +151,18 @@ def test_pose_jacobian_numeric():
         num[:, k] = (pose_from_markers((m + d).reshape(3, 3))
                      - pose_from_markers((m - d).reshape(3, 3))) / 2e-6
     assert np.allclose(jac, num, atol=1e-6)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-5, 5), st.floats(-5, 5), st.floats(-math.pi, math.pi), st.integers(0, 2**32 - 1))
+def test_pose_covariance_is_the_jacobian_sandwich(x, y, theta, seed):
+    markers = MarkerLayout().world_points(x, y, 0.3, theta)
+    rng = np.random.default_rng(seed)
+    a = rng.normal(0.0, 1e-3, (3, 3, 3))
+    covs = a @ a.transpose(0, 2, 1) + 1e-8 * np.eye(3)  # three SPD marker covariances
+    jac = pose_jacobian(markers)
+    block = np.zeros((9, 9))
+    for k in range(3):
+        block[3 * k:3 * k + 3, 3 * k:3 * k + 3] = covs[k]
+    assert np.allclose(pose_covariance(markers, covs), jac @ block @ jac.T, rtol=1e-9,
+                       atol=1e-18)

@@ -6,6 +6,8 @@ import pytest
 from synth import ring_site
 
 from triangulation.geometry import (
+    dlt_basis,
+    dlt_from_basis,
     dlt_triangulate,
     epipolar_distance,
     fundamental_matrix,
@@ -33,6 +35,23 @@ def test_epipolar_constraint_and_exact_dlt(x, y, z):
                 assert epipolar_distance(F, uv[a], uv[b]) < 1e-6
     est = dlt_triangulate(P[None], uv[None], np.ones((1, 4), dtype=bool))[0]
     assert np.allclose(est, X, atol=1e-7)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.0, 2.0))
+def test_dlt_from_basis_equals_the_dlt(seed, noise_px):
+    rng = np.random.default_rng(seed)
+    X = np.column_stack([rng.uniform(1.7, 2.3, 5), rng.uniform(-0.3, 0.3, 5),
+                         rng.uniform(0.0, 0.6, 5)])
+    uv = np.stack([project(x) for x in X]) + rng.normal(0.0, noise_px, (5, 4, 2))
+    mask = rng.random((5, 4)) < 0.7
+    mask[0] = [True, False, False, False]  # one view: no point
+    ours = dlt_from_basis(dlt_basis(P), np.where(mask[..., None], uv, 1e9), mask)
+    plain = dlt_triangulate(np.broadcast_to(P, (5, 4, 3, 4)), uv, mask)
+    assert np.array_equal(np.isnan(ours), np.isnan(plain))
+    assert np.isnan(ours[0]).all()
+    seen = ~np.isnan(plain[:, 0])
+    assert np.allclose(ours[seen], plain[seen], rtol=0.0, atol=1e-9)
 
 
 def test_dlt_agrees_with_cv2_triangulate_points_and_needs_two_views():

@@ -101,6 +101,31 @@ def pose_jacobian(markers: np.ndarray) -> np.ndarray:
     return jac
 
 
+def pose_covariance(markers: np.ndarray, marker_covariances: np.ndarray) -> np.ndarray:
+    """(4, 4) covariance of ``pose_from_markers`` over (x, y, z, theta) from independent
+    markers: (3, 3) world rows p1, p2, p3 (m) and their (3, 3, 3) covariances (m^2).
+
+    The closed form of J C J^T with J = ``pose_jacobian`` and C = blockdiag(C1, C2, C3):
+    with S = C1 + C2 and g = d theta / d(p3 - P)_xy = (-dy, dx) / r^2,
+    cov(P) = S / 4, cov(P, theta) = -S[:, :2] g / 4 and
+    var(theta) = g^T (S_xy / 4 + C3_xy) g.
+    """
+    m = np.asarray(markers, dtype=float)
+    c = np.asarray(marker_covariances, dtype=float)
+    dx = m[2, 0] - 0.5 * (m[0, 0] + m[1, 0])
+    dy = m[2, 1] - 0.5 * (m[0, 1] + m[1, 1])
+    r2 = dx * dx + dy * dy
+    g = np.array([-dy / r2, dx / r2])
+    quarter_sum = 0.25 * (c[0] + c[1])
+    out = np.empty((4, 4))
+    out[:3, :3] = quarter_sum
+    cross = -(quarter_sum[:, :2] @ g)
+    out[:3, 3] = cross
+    out[3, :3] = cross
+    out[3, 3] = g @ ((quarter_sum[:2, :2] + c[2, :2, :2]) @ g)
+    return out
+
+
 def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     """Wrap radians to (-pi, pi]."""
     wrapped = np.mod(np.asarray(angle) + math.pi, 2.0 * math.pi) - math.pi

@@ -82,19 +82,75 @@ def dlt_triangulate(P: np.ndarray, uv: np.ndarray, mask: np.ndarray) -> np.ndarr
     return X
 
 
+def dlt_basis(P: np.ndarray) -> np.ndarray:
+    """(V, 4, 16) per-camera terms of the DLT normal matrix, for ``dlt_from_basis``.
+
+    The rows u P3 - P1 and v P3 - P2 of a view (scaled as in ``dlt_triangulate``)
+    give the 4 x 4 normal matrix A^T A = M0 + u M1 + v M2 + (u^2 + v^2) M3 with
+    M0 = P1 P1^T + P2 P2^T, M1 = -(P3 P1^T + P1 P3^T), M2 = -(P3 P2^T + P2 P3^T) and
+    M3 = P3 P3^T (P_i the rows of P, divided by |P3[:3]|^2): linear in
+    (1, u, v, u^2 + v^2), so a set's matrix is one product with these terms.
+    """
+    P = np.asarray(P, dtype=float)
+    p1, p2, p3 = P[:, 0], P[:, 1], P[:, 2]
+
+    def outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return a[:, :, None] * b[:, None, :]
+
+    terms = np.stack([outer(p1, p1) + outer(p2, p2), -(outer(p3, p1) + outer(p1, p3)),
+                      -(outer(p3, p2) + outer(p2, p3)), outer(p3, p3)], axis=1)
+    terms /= (p3[:, :3] * p3[:, :3]).sum(axis=1)[:, None, None, None]
+    return terms.reshape(P.shape[0], 4, 16)
+
+
+def dlt_from_basis(basis: np.ndarray, uv: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``dlt_triangulate`` for B points seen by the same V cameras, from their
+    ``dlt_basis`` (V, 4, 16); ``uv`` (B, V, 2) px, ``mask`` (B, V) bool. Returns (B, 3)
+    world points (m), NaN rows where fewer than two views are unmasked or the
+    system is singular.
+    """
+    b, v = mask.shape
+    coeff = np.empty((b, v, 4))
+    coeff[..., 0] = 1.0
+    coeff[..., 1:3] = uv
+    coeff[..., 3] = uv[..., 0] * uv[..., 0] + uv[..., 1] * uv[..., 1]
+    coeff = np.where(mask[..., None], coeff, 0.0)
+    A = (coeff.reshape(b, 4 * v) @ basis.reshape(4 * v, 16)).reshape(b, 4, 4)
+    AtA, Atb = A[:, :3, :3], -A[:, :3, 3:]
+    few = None
+    if min(mask.sum(axis=1).tolist()) < 2:  # plain Python: numpy's any() costs more here
+        few = mask.sum(axis=1) < 2
+        AtA[few] = np.eye(3)
+    try:
+        X = np.linalg.solve(AtA, Atb)[..., 0]
+    except np.linalg.LinAlgError:
+        X = np.einsum('bij,bj->bi', np.linalg.pinv(AtA), Atb[..., 0])
+        X[np.abs(np.linalg.det(AtA)) < 1e-18] = np.nan
+    if few is not None:
+        X[few] = np.nan
+    return X
+
+
 def project_batch(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Project (B, 3) points with (B, V, 3, 4) or (V, 3, 4) P.
 
     Returns ((B, V, 2) px, (B, V) depth scale w; w <= 0 means behind the camera,
     and its pixels are then meaningless but finite).
     """
+    uv, w, _ = _project(P, X)
+    return uv, w
+
+
+def _project(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``project_batch`` and the depth scales kept away from zero (the divisors)."""
     if P.ndim == 3:
-        p = (X @ P[..., :3].transpose(0, 2, 1)).transpose(1, 0, 2) + P[None, :, :, 3]
+        v = P.shape[0]  # one 2-D product: (B, 3) @ (3, 3V), the cheapest form for small B
+        p = (X @ P[:, :, :3].reshape(3 * v, 3).T + P[:, :, 3].reshape(3 * v)).reshape(-1, v, 3)
     else:
         p = (P[..., :3] @ X[:, None, :, None])[..., 0] + P[..., 3]
     w = p[..., 2]
     ws = np.where(np.abs(w) > 1e-12, w, 1e-12)
-    return p[..., :2] / ws[..., None], w
+    return p[..., :2] / ws[..., None], w, ws
 
 
 def reprojection_jacobian(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray,
@@ -103,8 +159,7 @@ def reprojection_jacobian(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.
 
     ``P`` (B, V, 3, 4) or (V, 3, 4) shared by the batch.
     """
-    uv, w = project_batch(P, X)
-    ws = np.where(np.abs(w) > 1e-12, w, 1e-12)
+    uv, w, ws = _project(P, X)
     Pb = P if P.ndim == 4 else P[None]
     J = (Pb[..., :2, :3] - uv[..., :, None] * Pb[..., 2:3, :3]) / ws[..., None, None]
     return uv, w, J

@@ -76,8 +76,8 @@ class TimeOffsetEstimator:
         weights (0 for unused views).
         """
         wv = pixel_velocity * weights[..., None]
-        num = -np.einsum('mvk,mvk->v', wv, residuals)
-        den = np.einsum('mvk,mvk->v', wv, pixel_velocity)
+        num = -(wv * residuals).sum(axis=(0, 2))
+        den = (wv * pixel_velocity).sum(axis=(0, 2))
         if not den.all():
             keep = den > 0.0
             if not keep.any():
@@ -90,7 +90,8 @@ class TimeOffsetEstimator:
         # (unobservable) stays where the prior put it and a known camera hardly moves
         info = 1.0 / p
         step -= (info @ step) / info.sum()
-        self.offsets[cameras] = np.clip(self.offsets[cameras] + step, -self.max_offset_s,
-                                        self.max_offset_s)
+        limit = self.max_offset_s  # np.clip costs more than the two ufuncs on a few values
+        self.offsets[cameras] = np.minimum(np.maximum(self.offsets[cameras] + step, -limit),
+                                           limit)
         self.variances[cameras] = (1.0 - gain) * p + self.drift_var
         self.updates[cameras] += 1

@@ -4,7 +4,7 @@
 labelling (``triangulation.correspondence``), N-view refinement with a
 reprojection gate, the marker covariances (J^T Sigma_px^-1 J)^-1 and the pose
 (x, y, z, theta) of paper eqs. 4-5 with its covariance through
-``lsvls_core.markers.pose_jacobian``.
+``lsvls_core.markers.pose_covariance``.
 
 Conventions
 -----------
@@ -24,10 +24,12 @@ from typing import Iterable
 
 import numpy as np
 
-from lsvls_core.markers import pose_from_markers, pose_jacobian
+from lsvls_core.markers import pose_covariance, pose_from_markers
 from lsvls_core.rig import Site
 from triangulation.correspondence import camera_slots, find_clusters, label_markers
 from triangulation.geometry import (
+    dlt_basis,
+    dlt_from_basis,
     fundamental_matrix,
     project_batch,
     refine_points,
@@ -115,7 +117,9 @@ class Triangulator:
         # seen); the pixel velocities of the stamp-offset estimate come from it
         self._last_proj = np.full((len(site.cameras), 3, 2), np.nan)
         self._index = {cid: k for k, cid in enumerate(site.camera_ids)}
+        self._camera_rows = np.arange(len(site.cameras))[None, :]  # (1, cameras)
         self._P = np.array([c.projection_matrix for c in site.cameras])
+        self._dlt_basis = dlt_basis(self._P)
         self._size = np.array([[c.width, c.height] for c in site.cameras], dtype=float)
         self._min_size = self._size.min(axis=0).tolist()  # fast path of the range check
         n = len(site.cameras)
@@ -127,7 +131,6 @@ class Triangulator:
         self._F = F
         d = site.markers.pairwise_distances
         self.expected = (d[(0, 1)], d[(0, 2)], d[(1, 2)])
-        self._expected_arr = np.array(self.expected)
         self.time_offsets = (TimeOffsetEstimator(n, pixel_sigma=self.pixel_sigma,
                                                  prior_sigma_s=time_offset_prior_s)
                              if time_offset_prior_s > 0 else None)
@@ -229,9 +232,11 @@ class Triangulator:
                     pixel_velocity = np.where(moved == moved, moved, 0.0) / dt  # nan -> 0
                     uv_c = uv_c + self.time_offsets.corrections(sel, pixel_velocity) * \
                         mask[..., None]
-                # the prediction is a few mm off (noisy velocity): one more iteration
-                # than from a DLT start reaches the same minimum
-                refined = self._refine(P, uv_c, mask, pred, self.refine_iterations + 1, wts)
+                # the prediction is a few mm off (noisy velocity): start from the DLT of
+                # the tracked views instead, which is within a fraction of a millimetre of
+                # the minimum, as in the search path
+                start = dlt_from_basis(self._dlt_basis[sel], uv_c, mask)
+                refined = self._refine(P, uv_c, mask, start, self.refine_iterations, wts)
                 if refined is None:
                     return self._reject('degenerate_geometry')
                 X, res, jtj_inv = refined
@@ -295,9 +300,7 @@ class Triangulator:
         if not (math.isfinite(float(X.sum())) and math.isfinite(float(cov.sum()))):
             return self._reject('degenerate_geometry')
         pose = pose_from_markers(X)
-        J = pose_jacobian(X)
-        Jm = J.reshape(4, 3, 3)  # (pose row, marker, xyz); markers are independent
-        pose_cov = np.einsum('amk,mkl,bml->ab', Jm, cov, Jm)
+        pose_cov = pose_covariance(X, cov)  # the markers are independent
         used = mask.sum(axis=0)
         rms = np.sqrt((res * res).sum(axis=(0, 2)) / np.maximum(used, 1)).tolist()
         used_l = used.tolist()
@@ -352,9 +355,9 @@ class Triangulator:
         The previous markers, moved at the velocity of the last two sets, are
         projected into every camera; each takes the nearest blob within
         ``track_gate_px``. Accepted when no blob is shared and every marker has two
-        views; the caller refines from the prediction (two Gauss-Newton steps from a
-        few-millimetre start) and accepts the result when the refined markers match
-        the layout with p1 still on the left (else the full search runs).
+        views; the caller refines them (DLT of the tracked views, then Gauss-Newton)
+        and accepts the result when the refined markers match the layout with p1 still
+        on the left (else the full search runs).
         """
         last_t, last_x = self._track
         dt = stamp - last_t
@@ -372,13 +375,12 @@ class Triangulator:
         diff = proj[:, :, None, :] - uv[slot][None]  # (3, N, kmax, 2)
         dist2 = np.where(valid, (diff * diff).sum(axis=3), np.inf)
         nearest = dist2.argmin(axis=2)  # (3, N): each marker's nearest blob per camera
-        best = np.take_along_axis(dist2, nearest[..., None], axis=2)[..., 0]
-        ok = (best <= self.track_gate_px ** 2) & (w > 0)
+        ok = (dist2.min(axis=2) <= self.track_gate_px ** 2) & (w > 0)
         if ok.sum(axis=1).min() < 2:
             return None
-        flat_a = slot[np.arange(n)[None, :], nearest]
-        taken = flat_a[ok]
-        if np.unique(taken).size != taken.size:
+        flat_a = slot[self._camera_rows[:, :n], nearest]
+        taken = flat_a[ok].tolist()
+        if len(set(taken)) != len(taken):
             return None   # two markers on one blob
         sig = np.where(ok, nearest, -1)
         uv_c = uv[flat_a] * ok[..., None]
@@ -389,11 +391,14 @@ class Triangulator:
         """Largest marker-distance mismatch (m) of (3, 3) p1, p2, p3, or None when the
         layout does not match or p1 is not left of the heading.
         """
-        d = X[[0, 0, 1]] - X[[1, 2, 2]]
-        err = float(np.abs(np.sqrt((d * d).sum(axis=1)) - self._expected_arr).max())
+        p1, p2, p3 = X.tolist()  # three points: plain floats beat numpy's overhead here
+        err = max(abs(math.dist(p1, p2) - self.expected[0]),
+                  abs(math.dist(p1, p3) - self.expected[1]),
+                  abs(math.dist(p2, p3) - self.expected[2]))
         if not err <= self.geometry_tolerance_m:
             return None
-        heading, left = X[2] - 0.5 * (X[0] + X[1]), 0.5 * (X[0] - X[1])
+        heading = (p3[0] - 0.5 * (p1[0] + p2[0]), p3[1] - 0.5 * (p1[1] + p2[1]))
+        left = (0.5 * (p1[0] - p2[0]), 0.5 * (p1[1] - p2[1]))
         if heading[0] * left[1] - heading[1] * left[0] <= 0.0:
             return None
         return err
