@@ -285,3 +285,30 @@ def test_default_rig_camera_sees_the_scripted_winder_about_3s_per_lap(site):
     assert 2.0 < seen_s < 4.5
     for f in full:
         assert ((f.blobs[:, 2] >= 1) & (f.blobs[:, 2] <= 15)).all()
+
+
+def test_a_capture_waits_for_late_truth_and_keeps_its_stamp():
+    layout = MarkerLayout()
+    cam = down_camera()
+    truth = TruthBuffer(layout)
+    params = SimParams(**QUIET, latency_mean_s=0.01, max_truth_wait_s=0.5)
+    sim = SimulatedWiimote(cam, truth, params, seed=3)
+    truth.add(0.0, 0.0, 0.0, 0.3, 0.0)
+    assert all(len(f.blobs) == 3 for f in sim.frames_until(0.02))   # the capture at t = 0
+    late = sim.frames_until(0.2)   # truth stops at 0: later captures wait for it
+    assert late == [] and sim.stats.truth_waits >= 1 and sim.stats.no_truth == 0
+    for k in range(1, 31):         # the truth arrives 0.2 s late, all at once
+        truth.add(0.01 * k, 0.001 * k, 0.0, 0.3, 0.0)
+    frames = sim.frames_until(0.2)
+    assert [f.index for f in frames] == list(range(1, 20))
+    for f in frames:               # interpolated truth, stamps as if delivered on time
+        assert f.stamp == pytest.approx(f.capture_time)   # latency = the nominal one
+        expected = cam.project(layout.world_points(0.1 * f.capture_time, 0.0, 0.3, 0.0))
+        np.testing.assert_allclose(np.sort(f.blobs[:, 0]), np.sort(np.round(expected[:, 0])),
+                                   atol=2.0)
+    # the truth stops for good (newest sample 0.3 s): a capture waits 0.5 s, then it is
+    # extrapolated (<= 0.1 s) or has no blobs
+    frames = sim.frames_until(1.5)
+    assert max(f.capture_time for f in frames) <= 1.0 + 1e-9
+    assert all(len(f.blobs) == 0 for f in frames if f.capture_time > 0.41)
+    assert sim.stats.no_truth > 50

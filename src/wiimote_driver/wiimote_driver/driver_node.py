@@ -295,6 +295,7 @@ class WiimoteDriverNode(Node):
             self.diag.set_value('blobs_clipped', st.blobs_clipped)
             self.diag.set_value('blobs_capped', st.blobs_capped)
             self.diag.set_value('frames_without_truth', st.no_truth)
+            self.diag.set_value('frames_waiting_for_truth', st.truth_waits)
             self.diag.set_value('clock_phase_s', backend.phase_s)
             self.diag.set_value('clock_drift_ppm', backend.drift_ppm)
             self.diag.set_value('clock_offset_s', backend.clock_offset_s)

@@ -84,6 +84,12 @@ class SimParams:
         a limit: when ``frames_until`` is called more than this after the next capture
         (a clock jump, e.g. the first /clock message with use_sim_time), the frames in
         between are skipped (counted in ``SimStats.skipped_catch_up``). The node uses 1 s.
+    max_truth_wait_s : [s] a capture newer than the newest truth sample (a ``TruthBuffer``
+        fed by /winder/ground_truth from another process, late under CPU load) is held
+        back until the truth covers it, for up to this long, so that it is interpolated
+        rather than extrapolated or lost (its stamp is unchanged: the delay is the
+        simulator's, not the camera's). Then it is rendered with what the truth gives
+        (extrapolated, or no blobs: ``SimStats.no_truth``). 0 = never wait.
     """
 
     rate_hz: float = WIIMOTE_RATE_HZ
@@ -105,6 +111,7 @@ class SimParams:
     wake_delay_s: float = 0.080
     shuffle_blobs: bool = True
     max_catch_up_s: float | None = None
+    max_truth_wait_s: float = 0.5
 
     def __post_init__(self) -> None:
         def check(name: str, lo: float, hi: float = math.inf) -> None:
@@ -130,6 +137,7 @@ class SimParams:
         check('nominal_latency_s', 0.0, 10.0)
         check('wake_delay_s', 0.0, 100.0)
         check('max_catch_up_s', 0.0, 1e6)
+        check('max_truth_wait_s', 0.0, 60.0)
         check('phase_s', 0.0, 1.0 / self.rate_hz if math.isfinite(self.rate_hz) else 0.0)
 
     @property
@@ -169,6 +177,7 @@ class SimStats:
     dropped: int = 0
     asleep_skipped: int = 0
     no_truth: int = 0
+    truth_waits: int = 0
     blobs_clipped: int = 0
     blobs_capped: int = 0
     blobs_missed: int = 0
@@ -305,6 +314,10 @@ class TruthBuffer:
         out[3] = ref[3] + math.remainder(sample[3] - ref[3], 2.0 * math.pi)
         return out
 
+    def covers(self, t: float) -> bool:
+        """True once a sample at or after ``t`` (s) has arrived (``t`` is interpolated)."""
+        return bool(self._t) and t <= self._t[-1]
+
     def pose(self, t: float) -> np.ndarray | None:
         """Interpolated (x, y, z, yaw) at time t, or None (see the class doc)."""
         if not self._t or t < self._t[0]:
@@ -415,7 +428,7 @@ class SimulatedWiimote:
     def _rng(self, k: int) -> np.random.Generator:
         return np.random.default_rng([self.seed, self.camera.camera_id, k])
 
-    def _make_frame(self, k: int, capture: float) -> Frame | None:
+    def _make_frame(self, k: int, capture: float, markers: np.ndarray | None) -> Frame | None:
         p = self.params
         rng = self._rng(k)
         dropped = rng.random() < p.dropout_prob
@@ -424,7 +437,6 @@ class SimulatedWiimote:
         if dropped:
             self.stats.dropped += 1
             return None
-        markers = self.truth(capture)
         if markers is None:
             self.stats.no_truth += 1
         blobs = render_blobs(self.camera, markers, p, rng, self.stats)
@@ -461,7 +473,13 @@ class SimulatedWiimote:
                 self.stats.asleep_skipped += 1
                 self._next_k = max(self._next_k, self.first_index_at_or_after(t_now))
                 continue
-            frame = self._make_frame(k, capture)
+            covers = getattr(self.truth, 'covers', None)
+            if (covers is not None and not covers(capture)
+                    and t_now - capture < self.params.max_truth_wait_s):
+                self._next_k = k   # the truth of this capture is late: render it next call
+                self.stats.truth_waits += 1
+                break
+            frame = self._make_frame(k, capture, self.truth(capture))
             if frame is None:
                 continue
             if frame.arrival_time <= t_now and not self._pending:
