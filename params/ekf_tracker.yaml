@@ -25,10 +25,9 @@ ekf_tracker:
     # rad^2/s^2], range 0.0 .. 1.0e12
     unobserved_variance: 1.0e6
     # added to the published x, y and yaw variances (odom, pose_predicted; not to the filter):
-    # the error the filter cannot see, the triangulation's error correlated over tenths of a
-    # second (measured on the simulated graph: 0.35-0.53 mm, 0.38-0.64 mrad) [m^2, m^2, rad^2],
-    # range 0.0 .. 1.0
-    pose_variance_floor: [2.5e-7, 2.5e-7, 3.6e-7]
+    # an error the filter does not model; 0 with the bias states of the tuned preset
+    # (bias_sigma) [m^2, m^2, rad^2], range 0.0 .. 1.0
+    pose_variance_floor: [0.0, 0.0, 0.0]
     # white_snap: Q from continuous white snap with snap_density; per_step: Q = diag(q_per_step)
     # once per prediction (paper) [-] (white_snap | per_step)
     process_model: 'white_snap'
@@ -48,7 +47,7 @@ ekf_tracker:
     gate_probability: 0.9999
     # factor on each measurement's own covariance (use_measurement_covariance) [-], range 0.001
     # .. 1000.0
-    measurement_cov_scale: 2.0
+    measurement_cov_scale: 1.25
     # this many gated measurements in a row re-initialise the filter (a jump) [-], range 1 ..
     # 100000
     max_consecutive_gated: 25
@@ -74,3 +73,9 @@ ekf_tracker:
     # prior sigma of the jerks at initialisation (x y z theta) [m/s^3, rad/s^3], range 0.0 ..
     # 1000.0
     init_sigma_jerk: [0.2, 0.2, 0.05, 0.2]
+    # stationary sigma of the slowly varying error of the triangulated pose (x y z theta),
+    # carried as four Gauss-Markov bias states; all 0 = no bias states [m, rad], range 0.0 ..
+    # 1.0
+    bias_sigma: [6.0e-4, 6.0e-4, 4.0e-4, 3.0e-4]
+    # correlation time of the bias states [s], range 0.001 .. 3600.0
+    bias_time_constant_s: 1.5

@@ -1,7 +1,8 @@
 # ekf_tracker preset `tuned`: Q from continuous white snap whose spectral density comes
 # from the winder's dynamics on the route of the rig (default r = 2 m, lap 17.94 s,
 # 0.70 m/s: snap amplitude r w^4 = 0.0301 m/s^4; see filter.tuned_snap_density);
-# R = the triangulation covariance sent with each measurement.
+# R = the triangulation covariance sent with each measurement (x 1.25), plus four bias
+# states for its slowly varying part (see presets.TUNED_COV_SCALE).
 # Written by `python -m ekf_tracker.presets`.
 # Run: python -m ekf_tracker.ekf_node --ros-args --params-file params/ekf_tuned.yaml
 
@@ -27,10 +28,9 @@ ekf_tracker:
     # rad^2/s^2], range 0.0 .. 1.0e12
     unobserved_variance: 1.0e6
     # added to the published x, y and yaw variances (odom, pose_predicted; not to the filter):
-    # the error the filter cannot see, the triangulation's error correlated over tenths of a
-    # second (measured on the simulated graph: 0.35-0.53 mm, 0.38-0.64 mrad) [m^2, m^2, rad^2],
-    # range 0.0 .. 1.0
-    pose_variance_floor: [2.5e-7, 2.5e-7, 3.6e-7]
+    # an error the filter does not model; 0 with the bias states of the tuned preset
+    # (bias_sigma) [m^2, m^2, rad^2], range 0.0 .. 1.0
+    pose_variance_floor: [0.0, 0.0, 0.0]
     # white_snap: Q from continuous white snap with snap_density; per_step: Q = diag(q_per_step)
     # once per prediction (paper) [-] (white_snap | per_step)
     process_model: 'white_snap'
@@ -50,7 +50,7 @@ ekf_tracker:
     gate_probability: 0.9999
     # factor on each measurement's own covariance (use_measurement_covariance) [-], range 0.001
     # .. 1000.0
-    measurement_cov_scale: 2.0
+    measurement_cov_scale: 1.25
     # this many gated measurements in a row re-initialise the filter (a jump) [-], range 1 ..
     # 100000
     max_consecutive_gated: 25
@@ -76,3 +76,9 @@ ekf_tracker:
     # prior sigma of the jerks at initialisation (x y z theta) [m/s^3, rad/s^3], range 0.0 ..
     # 1000.0
     init_sigma_jerk: [0.2, 0.2, 0.05, 0.2]
+    # stationary sigma of the slowly varying error of the triangulated pose (x y z theta),
+    # carried as four Gauss-Markov bias states; all 0 = no bias states [m, rad], range 0.0 ..
+    # 1.0
+    bias_sigma: [6.0e-4, 6.0e-4, 4.0e-4, 3.0e-4]
+    # correlation time of the bias states [s], range 0.001 .. 3600.0
+    bias_time_constant_s: 1.5

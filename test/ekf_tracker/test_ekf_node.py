@@ -277,7 +277,8 @@ def test_stock_subscriber_reads_odometry_from_a_separate_process():
             c = np.array(flat).reshape(6, 6)
             assert np.allclose(c, c.T) and np.linalg.eigvalsh(c).min() > -1e-12
             assert c[0, 0] > 0 and c[5, 5] > 0
-        # the published pose variance holds the floor the filter cannot see
+        # the published pose variance holds the share of the bias states (0.6 mm, 0.3 mrad
+        # sigma) that the fixes cannot remove: the filter's position is never sub-0.3 mm
         pose_cov = np.array(m.pose.covariance).reshape(6, 6)
-        assert pose_cov[0, 0] >= 2.5e-7 and pose_cov[1, 1] >= 2.5e-7 and pose_cov[5, 5] >= 3.6e-7
+        assert pose_cov[0, 0] >= 1e-7 and pose_cov[1, 1] >= 1e-7 and pose_cov[5, 5] >= 1e-8
     assert predicted and predicted[-1].header.frame_id == 'map'

@@ -318,3 +318,44 @@ def test_config_validation():
         EkfConfig(gate_probability=0.0)
     with pytest.raises(ValueError):
         WinderEkf(engine='torch')
+
+
+BIASED = EkfConfig.tuned(bias_sigma=(6e-4, 6e-4, 4e-4, 3e-4), bias_time_constant_s=1.5)
+
+
+@pytest.mark.parametrize('mode', ['markers', 'pose'])
+def test_bias_states_numpy_engine_equals_filterpy_reference(mode):
+    data = samples(3.0, seed=5, drop_probability=0.1)
+    fast, ref = WinderEkf(BIASED), WinderEkf(BIASED, engine='filterpy')
+    assert fast.dim == ref.dim == 20 and WinderEkf(EkfConfig.tuned()).dim == 16
+    assert feed(fast, data, mode) == feed(ref, data, mode)
+    assert np.allclose(fast.state, ref.state, rtol=1e-9, atol=1e-12)
+    assert np.allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)
+    assert_finite(fast)
+
+
+def test_bias_states_are_a_stationary_gauss_markov_process():
+    ekf = WinderEkf(BIASED)
+    sigma = np.array(BIASED.bias_sigma)
+    for dt in (0.01, 0.4, 3.0):
+        f, q = ekf.transition_and_noise(dt)
+        a = math.exp(-dt / 1.5)
+        assert np.allclose(np.diag(f)[model.BIAS], a)
+        assert np.allclose(f[:16, :16], model.transition_matrix(dt))
+        assert not f[model.BIAS, :16].any() and not f[:16, model.BIAS].any()
+        # a bias at its stationary variance keeps it
+        assert np.allclose(a * a * sigma ** 2 + np.diag(q)[model.BIAS], sigma ** 2)
+
+
+def test_a_fit_start_splits_pose_and_bias():
+    data = samples(1.0, seed=6)
+    ekf = WinderEkf(BIASED)
+    feed(ekf, data[:BIASED.init_fixes])
+    assert ekf.initialised
+    p = ekf.covariance
+    bias_var = np.array(BIASED.bias_sigma) ** 2
+    # the fixes measure pose + bias: pose and bias are anti-correlated by the bias variance
+    assert np.allclose(np.diag(p)[model.BIAS], bias_var)
+    assert np.allclose(np.diag(p[model.POS, model.BIAS]), -bias_var)
+    assert (np.diag(p)[:4] > bias_var).all()
+    assert_finite(ekf)

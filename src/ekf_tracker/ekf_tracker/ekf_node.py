@@ -18,7 +18,6 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from ekf_tracker import model
 from ekf_tracker.conversions import (
     markers_from_cloud,
     MessageError,
@@ -53,11 +52,10 @@ SPECS = (
               read_only=True),
     ParamSpec('unobserved_variance', 1e6, 'variance written for roll, pitch, wx, wy (not '
               'estimated: planar winder)', 'rad^2, rad^2/s^2', 0.0, 1e12, read_only=True),
-    ParamSpec('pose_variance_floor', [2.5e-7, 2.5e-7, 3.6e-7], 'added to the published x, y '
-              'and yaw variances (odom, pose_predicted; not to the filter): the error the '
-              "filter cannot see, the triangulation's error correlated over tenths of a second "
-              '(measured on the simulated graph: 0.35-0.53 mm, 0.38-0.64 mrad)', 'm^2, m^2, rad^2',
-              0.0, 1.0, read_only=True),
+    ParamSpec('pose_variance_floor', [0.0, 0.0, 0.0], 'added to the published x, y and yaw '
+              'variances (odom, pose_predicted; not to the filter): an error the filter does '
+              'not model; 0 with the bias states of the tuned preset (bias_sigma)',
+              'm^2, m^2, rad^2', 0.0, 1.0, read_only=True),
     ParamSpec('process_model', 'white_snap', 'white_snap: Q from continuous white snap with '
               'snap_density; per_step: Q = diag(q_per_step) once per prediction (paper)',
               choices=('white_snap', 'per_step'), read_only=True),
@@ -98,6 +96,11 @@ SPECS = (
               read_only=True),
     ParamSpec('init_sigma_jerk', list(_TUNED.init_sigma_jerk), 'prior sigma of the jerks at '
               'initialisation (x y z theta)', 'm/s^3, rad/s^3', 0.0, 1e3, read_only=True),
+    ParamSpec('bias_sigma', list(_TUNED.bias_sigma), 'stationary sigma of the slowly varying '
+              'error of the triangulated pose (x y z theta), carried as four Gauss-Markov bias '
+              'states; all 0 = no bias states', 'm, rad', 0.0, 1.0, read_only=True),
+    ParamSpec('bias_time_constant_s', _TUNED.bias_time_constant_s, 'correlation time of the '
+              'bias states', 's', 1e-3, 3600.0, read_only=True),
 )
 
 _WARN_OUTCOMES = ('invalid', 'late', 'reset_gap', 'reset_jump', 'reset_time_backwards')
@@ -130,7 +133,7 @@ class EkfNode(Node):
         floor = [float(v) for v in p['pose_variance_floor']]
         if len(floor) != 3:
             raise ParameterError('pose_variance_floor: needs 3 values (x, y, yaw)')
-        self._floor = np.zeros((model.DIM_X, model.DIM_X))
+        self._floor = np.zeros((self.ekf.dim, self.ekf.dim))
         self._floor[[0, 1, 3], [0, 1, 3]] = floor
         self._last_pub = -math.inf
         self._accepted_in_period = 0

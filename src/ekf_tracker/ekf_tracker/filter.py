@@ -137,6 +137,11 @@ class EkfConfig:
     init_sigma_acc, init_sigma_jerk : (4,) prior sigmas of acceleration (m/s^2,
         rad/s^2) and jerk (m/s^3, rad/s^3) at initialisation.
     min_variance : floor of measurement variances (m^2), guards against R = 0.
+    bias_sigma : (4,) stationary sigmas of the measurement bias b (x, y, z in m, theta
+        in rad): the triangulated pose is the true pose + b + white noise, b a
+        first-order Gauss-Markov process (``bias_time_constant_s``) carried as four
+        extra states (20 in all). All zero (default) = no bias states (16).
+    bias_time_constant_s : correlation time of the bias, s.
     markers : the marker layout (body offsets of p1, p2, p3).
     """
 
@@ -158,6 +163,8 @@ class EkfConfig:
     init_sigma_acc: tuple[float, ...] = (0.5, 0.5, 0.1, 0.5)
     init_sigma_jerk: tuple[float, ...] = (0.2, 0.2, 0.05, 0.2)
     min_variance: float = 1e-10
+    bias_sigma: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    bias_time_constant_s: float = 1.5
     markers: MarkerLayout = field(default_factory=MarkerLayout)
 
     def __post_init__(self) -> None:
@@ -165,14 +172,15 @@ class EkfConfig:
             raise ValueError(f'ekf: process_model must be white_snap or per_step, '
                              f'got {self.process_model!r}')
         for name, size in (('q_per_step', 16), ('snap_density', 4), ('r_pose', 4),
-                           ('init_sigma_acc', 4), ('init_sigma_jerk', 4)):
+                           ('init_sigma_acc', 4), ('init_sigma_jerk', 4), ('bias_sigma', 4)):
             values = getattr(self, name)
             if len(values) != size or not all(math.isfinite(v) and v >= 0 for v in values):
                 raise ValueError(f'ekf: {name} must be {size} finite values >= 0, got {values!r}')
         if not 0.0 < self.gate_probability <= 1.0:
             raise ValueError('ekf: gate_probability must be in (0, 1]')
         for name in ('measurement_cov_scale', 'max_gap_s', 'history_s', 'backwards_reset_s',
-                     'init_max_interval_s', 'init_span_s', 'r_marker', 'min_variance'):
+                     'init_max_interval_s', 'init_span_s', 'r_marker', 'min_variance',
+                     'bias_time_constant_s'):
             require_positive('ekf', name, getattr(self, name))
         if self.max_consecutive_gated < 1:
             raise ValueError('ekf: max_consecutive_gated must be >= 1')
@@ -198,6 +206,11 @@ class EkfConfig:
                     use_measurement_covariance=True)
         base.update(overrides)
         return cls(**base)
+
+    @property
+    def has_bias(self) -> bool:
+        """True when the filter carries the four measurement-bias states."""
+        return any(v > 0.0 for v in self.bias_sigma)
 
     def with_(self, **changes) -> EkfConfig:
         """A copy with some fields changed."""
@@ -245,14 +258,18 @@ class WinderEkf:
         self.config = config or EkfConfig.tuned()
         self.engine = engine
         self._body = self.config.markers.body_points
-        self._kf = ExtendedKalmanFilter(dim_x=model.DIM_X, dim_z=4) if engine == 'filterpy' \
+        #: number of states: 16, or 20 with the measurement bias (``model.BIAS``)
+        self.dim = model.DIM_X + (model.N_AXES if self.config.has_bias else 0)
+        self._kf = ExtendedKalmanFilter(dim_x=self.dim, dim_z=4) if engine == 'filterpy' \
             else None
         self._fast = model.FastModel(self.config.snap_density)
         self._h_pose = model.pose_jacobian_h()
         self._gates = {'pose': self._gate(4), 'markers': self._gate(9)}
         self._q_step = np.diag(np.asarray(self.config.q_per_step, dtype=float))
         self._zero_q = np.zeros((model.DIM_X, model.DIM_X))
-        self._eye = np.eye(model.DIM_X)
+        self._eye = np.eye(self.dim)
+        self._bias_var = np.asarray(self.config.bias_sigma, dtype=float) ** 2
+        self._bias_rate = 1.0 / self.config.bias_time_constant_s
         floor = self.config.min_variance
         self._floor4, self._floor9 = np.eye(4) * floor, np.eye(9) * floor
         self._r_pose_fixed = np.diag(self.config.r_pose) + self._floor4
@@ -303,10 +320,30 @@ class WinderEkf:
 
     # ------------------------------------------------------------ prediction
     def process_noise(self, dt: float) -> np.ndarray:
-        """(16, 16) Q of a prediction over ``dt`` s (per-step Q if dt != 0 in that model)."""
+        """(16, 16) Q of the motion states over ``dt`` s (per-step Q if dt != 0 in that
+        model); ``transition_and_noise`` adds the bias states.
+        """
         if self.config.process_model == 'per_step':
             return self._q_step if dt != 0.0 else self._zero_q
         return self._fast.white_snap_q(dt)
+
+    def transition_and_noise(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """F and Q (``dim`` x ``dim``) over ``dt`` s. The bias states decay by
+        a = exp(-|dt| / tau) with noise bias_sigma^2 (1 - a^2), so that their variance
+        stays at bias_sigma^2 (exact discretisation of the Gauss-Markov process).
+        """
+        f16, q16 = self._fast.transition(dt), self.process_noise(dt)
+        if self.dim == model.DIM_X:
+            return f16, q16
+        f = np.zeros((self.dim, self.dim))
+        q = np.zeros((self.dim, self.dim))
+        f[:model.DIM_X, :model.DIM_X] = f16
+        q[:model.DIM_X, :model.DIM_X] = q16
+        a = math.exp(-abs(dt) * self._bias_rate)
+        idx = np.arange(model.DIM_X, self.dim)
+        f[idx, idx] = a
+        q[idx, idx] = self._bias_var * (1.0 - a * a)
+        return f, q
 
     def predict_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """State (16,) and covariance (16, 16) predicted to ``t`` s; the filter is not changed.
@@ -317,9 +354,8 @@ class WinderEkf:
         """
         if not self._initialised:
             raise RuntimeError('ekf: not initialised')
-        dt = float(t) - self._t
-        f = self._fast.transition(dt)
-        p = f @ self._p @ f.T + self.process_noise(dt)
+        f, q = self.transition_and_noise(float(t) - self._t)
+        p = f @ self._p @ f.T + q
         return f @ self._x, 0.5 * (p + p.T)
 
     # ------------------------------------------------------------ updates
@@ -359,8 +395,8 @@ class WinderEkf:
         self._init_fixes: list[_Measurement] = []
         self._gated_run: list[_Measurement] = []
         self._history: deque[tuple[_Measurement, _Snapshot]] = deque()
-        self._x = np.zeros(model.DIM_X)
-        self._p = np.eye(model.DIM_X)
+        self._x = np.zeros(self.dim)
+        self._p = np.eye(self.dim)
 
     def _count(self, outcome: str) -> str:
         self.counters[outcome] += 1
@@ -516,13 +552,21 @@ class WinderEkf:
         normal[:, 2, 2] += 1.0 / np.maximum(np.asarray(cfg.init_sigma_acc) ** 2, 1e-12)
         cov = np.linalg.inv(normal)
         coef = np.einsum('jab,nj,nb,nj->ja', cov, w, basis, z)     # (4, 3)
-        x = np.zeros(model.DIM_X)
-        p = np.zeros((model.DIM_X, model.DIM_X))
+        x = np.zeros(self.dim)
+        p = np.zeros((self.dim, self.dim))
         for j in range(4):
             idx = [j, 4 + j, 8 + j]
             x[idx] = coef[j]
             p[np.ix_(idx, idx)] = cov[j]
         p[model.JERK, model.JERK] = np.diag(np.asarray(cfg.init_sigma_jerk) ** 2)
+        if self.dim > model.DIM_X:
+            # the fit is of pose + bias: with b ~ N(0, B), pose = fit - b has the extra
+            # variance B and the covariance -B with b
+            bias = np.diag(self._bias_var)
+            p[model.POS, model.POS] += bias
+            p[model.BIAS, model.BIAS] = bias
+            p[model.POS, model.BIAS] = -bias
+            p[model.BIAS, model.POS] = -bias
         x[3] = model.wrap_pi(float(x[3]))
         self._x = x
         self._p = 0.5 * (p + p.T)
@@ -537,8 +581,7 @@ class WinderEkf:
     def _predict(self, t: float) -> None:
         dt = t - self._t
         if dt != 0.0:
-            f = self._fast.transition(dt)
-            q = self.process_noise(dt)
+            f, q = self.transition_and_noise(dt)
             if self._kf is not None:
                 kf = self._kf
                 kf.x, kf.P, kf.F, kf.Q = self._x, self._p, f, q
@@ -554,16 +597,20 @@ class WinderEkf:
         before = self._snapshot() if record else None
         self._predict(meas.t)
         x, p = self._x, self._p
+        biased = self.dim > model.DIM_X
+        # the measurement sees u = pose + bias (u = pose without bias states); H = H4 M
+        # with M = [I4 0 (I4)] picking u out of the state
+        u = x[:4] + x[model.BIAS] if biased else x
         if meas.kind == 'pose':
-            h = self._h_pose
-            y = model.pose_residual(meas.z, x[:4])
+            h4 = self._h_pose[:, :4]
+            y = model.pose_residual(meas.z, u[:4])
         else:
-            h = model.markers_jacobian_h(x, self._body)
-            y = meas.z - model.h_markers(x, self._body)
-        # H has non-zero columns 0..3 only: P H^T = P[:, :4] H4^T
-        h4 = h[:, :4]
-        pht = p[:, :4] @ h4.T
-        s = h4 @ pht[:4] + meas.r
+            h4 = model.markers_jacobian_h(u, self._body)[:, :4]
+            y = meas.z - model.h_markers(u, self._body)
+        pm = p[:, :4] + p[:, model.BIAS] if biased else p[:, :4]  # P M^T
+        pht = pm @ h4.T
+        mpm = pm[:4] + pm[model.BIAS] if biased else pm[:4]   # M P M^T
+        s = h4 @ mpm @ h4.T + meas.r
         try:
             sol = np.linalg.solve(s, np.column_stack([y, pht.T]))
         except np.linalg.LinAlgError:
@@ -581,18 +628,28 @@ class WinderEkf:
         if self._kf is not None:
             kf = self._kf
             kf.x, kf.P = x, p
+            h = np.zeros((h4.shape[0], self.dim))
+            h[:, :4] = h4
+            if biased:
+                h[:, model.BIAS] = h4
+
+            def measured(v: np.ndarray) -> np.ndarray:
+                return v[:4] + v[model.BIAS] if biased else v[:4]
             if meas.kind == 'pose':
-                kf.update(meas.z, lambda _x: h, model.h_pose, R=meas.r,
+                kf.update(meas.z, lambda _x: h, lambda v: measured(v), R=meas.r,
                           residual=model.pose_residual)
             else:
-                kf.update(meas.z, lambda _x: h, lambda v: model.h_markers(v, self._body),
-                          R=meas.r)
+                kf.update(meas.z, lambda _x: h,
+                          lambda v: model.h_markers(measured(v), self._body), R=meas.r)
             self._x, new_p = kf.x, kf.P
         else:
             k = sol[:, 1:].T
             self._x = x + k @ y
             i_kh = self._eye.copy()
-            i_kh[:, :4] -= k @ h4
+            kh4 = k @ h4
+            i_kh[:, :4] -= kh4
+            if biased:
+                i_kh[:, model.BIAS] -= kh4
             new_p = i_kh @ p @ i_kh.T + k @ meas.r @ k.T
         self._p = 0.5 * (new_p + new_p.T)
         self._consecutive_gated = 0

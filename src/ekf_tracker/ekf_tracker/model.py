@@ -37,6 +37,9 @@ POS = slice(0, 4)
 VEL = slice(4, 8)
 ACC = slice(8, 12)
 JERK = slice(12, 16)
+#: Index slice of the measurement-bias states (x, y, z, theta) of a filter that has them
+#: (``EkfConfig.bias_sigma``): states 16-19, after the motion states.
+BIAS = slice(16, 20)
 #: Index of theta and of its rate.
 THETA = 3
 OMEGA = 7

@@ -19,19 +19,32 @@ from lsvls_core.route import CircularRoute
 
 PRESETS = ('paper', 'tuned')
 
-#: R factor of the shipped tuned preset. A frame set's covariance is right for that set
-#: (mean marker d^2 4.3 against 3 on the live pipeline), but consecutive sets share
-#: frames -- each blob is interpolated between two frames, and every frame serves two
-#: epochs -- so their errors correlate (lag-1 correlation 0.4-0.7, measured on a recorded
-#: run) and a filter that takes them as independent is overconfident; with 2.0 the gated
-#: fixes of a run fell from 84-97 to 25-26 (three recorded runs). ``EkfConfig.tuned()``
-#: keeps 1.0: its synthetic stream has white errors.
-TUNED_COV_SCALE = 2.0
+#: The shipped tuned preset models the two parts of the triangulation error that the
+#: white-noise ``EkfConfig.tuned()`` does not (docs/ekf_tracker.md, "The measurement bias"):
+#:
+#: * R factor: consecutive frame sets share frames -- each blob is interpolated between
+#:   two frames, and every frame serves two epochs -- so the fast part of their errors
+#:   correlates from one set to the next (lag-1 correlation 0.3-0.5 beyond the slow part).
+#: * bias states: a slowly varying error (the residual stamp offsets of the cameras in
+#:   view, times the winder's velocity, changing with the camera set), measured on the
+#:   simulated pipeline as the standard deviation of 1 s averages of the pose error:
+#:   x, y 0.2-0.86 mm, z 0.43-0.49 mm, theta 0.23-0.50 mrad (3 runs of 20 s; the 1 s
+#:   average of the white part alone would be 0.1-0.2), autocorrelation 0.1-0.2 still
+#:   at 1-2 s on recorded live runs.
+#:
+#: With these the time-averaged NEES (x, y, theta) of the filter on the simulated pipeline
+#: (``lsvls_bringup.simulated_pipeline``, seeds 5-8) is 3.04 and the NIS 7.98 (9 dof);
+#: without the bias states the NEES was 21.3. ``EkfConfig.tuned()`` keeps R x 1 and no
+#: bias: its synthetic stream has white errors.
+TUNED_COV_SCALE = 1.25
+TUNED_BIAS_SIGMA = (6e-4, 6e-4, 4e-4, 3e-4)   # m, m, m, rad
+TUNED_BIAS_TIME_S = 1.5
 CONFIG_SCALARS = ('process_model', 'use_measurement_covariance', 'r_marker', 'gate_probability',
                   'max_consecutive_gated', 'max_gap_s', 'history_s', 'backwards_reset_s',
                   'init_max_interval_s', 'measurement_cov_scale', 'init_fixes',
-                  'init_span_s')
-CONFIG_TUPLES = ('q_per_step', 'snap_density', 'r_pose', 'init_sigma_acc', 'init_sigma_jerk')
+                  'init_span_s', 'bias_time_constant_s')
+CONFIG_TUPLES = ('q_per_step', 'snap_density', 'r_pose', 'init_sigma_acc', 'init_sigma_jerk',
+                 'bias_sigma')
 
 _HEADERS = {
     'ekf_tracker': """\
@@ -43,7 +56,8 @@ _HEADERS = {
 # ekf_tracker preset `tuned`: Q from continuous white snap whose spectral density comes
 # from the winder's dynamics on the route of the rig (default r = 2 m, lap 17.94 s,
 # 0.70 m/s: snap amplitude r w^4 = 0.0301 m/s^4; see filter.tuned_snap_density);
-# R = the triangulation covariance sent with each measurement.
+# R = the triangulation covariance sent with each measurement (x 1.25), plus four bias
+# states for its slowly varying part (see presets.TUNED_COV_SCALE).
 # Written by `python -m ekf_tracker.presets`.
 # Run: python -m ekf_tracker.ekf_node --ros-args --params-file params/ekf_tuned.yaml""",
     'ekf_paper': """\
@@ -62,7 +76,9 @@ def preset_config(name: str, route: CircularRoute | None = None) -> EkfConfig:
     if name == 'paper':
         return EkfConfig.paper()
     if name == 'tuned':
-        return EkfConfig.tuned(route, measurement_cov_scale=TUNED_COV_SCALE)
+        return EkfConfig.tuned(route, measurement_cov_scale=TUNED_COV_SCALE,
+                               bias_sigma=TUNED_BIAS_SIGMA,
+                               bias_time_constant_s=TUNED_BIAS_TIME_S)
     raise ValueError(f'unknown preset {name!r} (one of {", ".join(PRESETS)})')
 
 

@@ -170,8 +170,8 @@ def run(ekf: WinderEkf, samples: list[Sample], mode: str, burn_in_s: float = 3.0
             nis.append(ekf.last_nis)
         ts.append(smp.t)
         truths.append(smp.truth)
-        ests.append(ekf.state)
-        covs.append(ekf.covariance)
+        ests.append(ekf.state[:model.DIM_X])  # the motion states (without any bias states)
+        covs.append(ekf.covariance[:model.DIM_X, :model.DIM_X])
     return RunResult(np.array(ts), np.array(truths), np.array(ests), np.array(covs),
                      np.array(nis), 9 if mode == 'markers' else 4, dict(ekf.counters))
 
