@@ -27,7 +27,7 @@ import numpy as np
 from synth import simulate, truth_markers
 
 from lsvls_core.rig import load_site
-from triangulation.geometry import dlt_triangulate, refine_points
+from triangulation.geometry import dlt_basis, dlt_from_basis, refine_points
 from triangulation.sync import FrameSynchroniser
 from triangulation.triangulate import Triangulator
 
@@ -82,8 +82,10 @@ def main() -> None:
     P = np.array([site.camera(c).projection_matrix for c in ids])
     uv0 = np.where(mask[..., None], uv, 0.0)
 
+    basis = dlt_basis(P)  # per rig, once (as the Triangulator holds it)
+
     def ours_batch():
-        X0 = dlt_triangulate(np.broadcast_to(P, (n_pts,) + P.shape), uv0, mask)
+        X0 = dlt_from_basis(basis, uv0, mask)
         return refine_points(P, uv0, mask, X0, iterations=1, weights=wts)[0]
 
     ours_b = ours_batch()
@@ -98,11 +100,11 @@ def main() -> None:
         return (h[:3] / h[3]).T
 
     def ours_two():
-        X0 = dlt_triangulate(np.broadcast_to(P[:2], (uv2.shape[0], 2, 3, 4)), uv2, m2)
+        X0 = dlt_from_basis(basis[:2], uv2, m2)
         return refine_points(P[:2], uv2, m2, X0, iterations=1, weights=wts[two][:, :2])[0]
 
     def ours_two_linear():
-        return dlt_triangulate(np.broadcast_to(P[:2], (uv2.shape[0], 2, 3, 4)), uv2, m2)
+        return dlt_from_basis(basis[:2], uv2, m2)
 
     cv2_x, ours2_x, ours2_lin = cv2_batch(), ours_two(), ours_two_linear()
 

@@ -48,7 +48,8 @@ def test_sync_and_triangulation_per_set(benchmark, case):
                 solved += tri.solve(fs) is not None
         return sets, solved
 
-    sets, solved = benchmark.pedantic(process, rounds=5, iterations=1, warmup_rounds=1)
+    # 30 short rounds: on a shared machine the minimum needs many draws to be stable
+    sets, solved = benchmark.pedantic(process, rounds=30, iterations=1, warmup_rounds=2)
     benchmark.extra_info['sets'] = sets
     benchmark.extra_info['cameras'] = len(ids)
     assert solved >= 0.95 * sets

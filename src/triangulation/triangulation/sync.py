@@ -119,6 +119,7 @@ class _Frame:
     raw: float
     stamp: float
     blobs: np.ndarray
+    rows: list   # the blobs as Python rows: the interpolation works on them
 
 
 class CameraClock:
@@ -224,14 +225,20 @@ class CameraClock:
         return self.t_ref + self._a, outlier
 
 
-def associate_blobs(a: np.ndarray, b: np.ndarray, gate_px: float) -> list[tuple[int, int]]:
-    """Greedy nearest-neighbour pairs (i, j) between (Ka, >=2) and (Kb, >=2) blob arrays.
+def _rows(blobs) -> list[list[float]]:
+    """Blobs as a list of [u, v, ...] rows (arrays converted; lists as they are)."""
+    return blobs.tolist() if isinstance(blobs, np.ndarray) else blobs
+
+
+def associate_blobs(a, b, gate_px: float) -> list[tuple[int, int]]:
+    """Greedy nearest-neighbour pairs (i, j) between (Ka, >=2) and (Kb, >=2) blobs
+    (arrays or lists of rows).
 
     Pairs further apart than ``gate_px`` pixels are not made; each blob is used
     once. Pure Python: the Wiimote reports at most four blobs.
     """
-    la = a[:, :2].tolist()
-    lb = b[:, :2].tolist()
+    la = _rows(a)
+    lb = _rows(b)
     cands = sorted((math.hypot(pa[0] - pb[0], pa[1] - pb[1]), i, j)
                    for i, pa in enumerate(la) for j, pb in enumerate(lb))
     pairs: list[tuple[int, int]] = []
@@ -248,12 +255,12 @@ def associate_blobs(a: np.ndarray, b: np.ndarray, gate_px: float) -> list[tuple[
     return pairs
 
 
-def interpolate_blobs(frame_a: np.ndarray, t_a: float, frame_b: np.ndarray, t_b: float,
+def interpolate_blobs(frame_a, t_a: float, frame_b, t_b: float,
                       epoch: float, gate_px: float) -> tuple[np.ndarray, np.ndarray, int]:
     """Blobs of the frame nearer to ``epoch`` moved along their tracks to ``epoch``.
 
-    ``frame_a`` (t_a <= epoch) and ``frame_b`` (t_b >= epoch) are (K, 3) arrays of
-    the same camera. Returns ((K, 3) blobs, (K,) noise scale of each blob (see
+    ``frame_a`` (t_a <= epoch) and ``frame_b`` (t_b >= epoch) are (K, 3) arrays (or
+    lists of rows) of the same camera. Returns ((K, 3) blobs, (K,) noise scale of each blob (see
     ``CameraObservation.sigma_scale``), number of blobs left unmoved because they
     had no partner within ``gate_px``).
     """
@@ -261,13 +268,13 @@ def interpolate_blobs(frame_a: np.ndarray, t_a: float, frame_b: np.ndarray, t_b:
     near_a = alpha <= 0.5
     base, other = (frame_a, frame_b) if near_a else (frame_b, frame_a)
     beta = alpha if near_a else 1.0 - alpha
-    if base.shape[0] == 0:
-        return base, np.ones(0), 0
-    out = base.tolist()
+    out = [list(row) for row in _rows(base)]
+    if not out:
+        return EMPTY_BLOBS, np.ones(0), 0
     scale = [1.0] * len(out)
-    pairs = associate_blobs(base, other, gate_px) if other.shape[0] else []
+    lo = _rows(other)
+    pairs = associate_blobs(out, lo, gate_px) if lo else []
     s = math.sqrt((1.0 - beta) ** 2 + beta ** 2)
-    lo = other.tolist()
     for i, j in pairs:
         row, o = out[i], lo[j]
         row[0] += beta * (o[0] - row[0])
@@ -411,11 +418,10 @@ class FrameSynchroniser:
         if arr.shape[0] > self.max_blobs:
             self.counters['too_many_blobs'] += 1
             return None
-        lo = arr.min(axis=0).tolist()
-        hi = arr.max(axis=0).tolist()
-        if (lo[0] >= 0.0 and lo[1] >= 0.0 and lo[2] >= 0.0 and hi[0] <= self.width
-                and hi[1] <= self.height and hi[2] <= self.max_size):
-            return arr  # all finite (NaN would fail the comparisons) and in range
+        width, height, max_size = self.width, self.height, self.max_size
+        if all(0.0 <= u <= width and 0.0 <= v <= height and 0.0 <= size <= max_size
+               for u, v, size in arr.tolist()):
+            return arr  # all finite (NaN fails every comparison) and in range
         with np.errstate(invalid='ignore'):
             ok = (np.isfinite(arr).all(axis=1) & (arr[:, 0] >= 0.0) & (arr[:, 0] <= self.width)
                   & (arr[:, 1] >= 0.0) & (arr[:, 1] <= self.height) & (arr[:, 2] >= 0.0)
@@ -489,7 +495,7 @@ class FrameSynchroniser:
         t = corrected if self.compensate else stamp
         state.last_raw = stamp
         state.newest = t
-        state.frames.append(_Frame(index, stamp, t, clean))
+        state.frames.append(_Frame(index, stamp, t, clean, clean.tolist()))
         self.counters['frames'] += 1
         if self._next_epoch is None:
             self._next_epoch = math.ceil(t / self.period) * self.period
@@ -548,8 +554,8 @@ class FrameSynchroniser:
                 and after.stamp - before.stamp <= self.max_interp_gap):
             # bracketing frames (also across a lost frame): interpolate to the epoch
             nearest = before if epoch - before.stamp <= after.stamp - epoch else after
-            blobs, scale, unmatched = interpolate_blobs(before.blobs, before.stamp,
-                                                        after.blobs, after.stamp, epoch,
+            blobs, scale, unmatched = interpolate_blobs(before.rows, before.stamp,
+                                                        after.rows, after.stamp, epoch,
                                                         self.track_gate_px)
             if unmatched:
                 self.counters['blobs_not_interpolated'] += unmatched
@@ -560,8 +566,8 @@ class FrameSynchroniser:
             prev = frames[-2]
             if (before is frames[-1] and before.stamp - prev.stamp <= self.max_interp_gap
                     and epoch - before.stamp <= self.slop):
-                blobs, scale, unmatched = interpolate_blobs(prev.blobs, prev.stamp,
-                                                            before.blobs, before.stamp, epoch,
+                blobs, scale, unmatched = interpolate_blobs(prev.rows, prev.stamp,
+                                                            before.rows, before.stamp, epoch,
                                                             self.track_gate_px)
                 if unmatched:
                     self.counters['blobs_not_interpolated'] += unmatched

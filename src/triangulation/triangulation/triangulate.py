@@ -56,7 +56,9 @@ class TriangulationResult:
     residuals : dict camera_id -> RMS reprojection error (px) over its markers
     rejected_views : int, views removed by the reprojection gate
     geometry_error : float, m, largest mismatch of a marker distance to the layout
-    views : tuple of 3 dicts camera_id -> blob index in that camera's observation
+    signature : (3, V) int, blob index of each marker in each camera used, -1 = not seen
+    camera_ids : (V,) ids of the columns of ``signature``
+    views : (property) tuple of 3 dicts camera_id -> blob index in that camera's observation
     """
 
     stamp: float
@@ -68,7 +70,14 @@ class TriangulationResult:
     residuals: dict[int, float]
     rejected_views: int
     geometry_error: float
-    views: tuple[dict[int, int], ...] = field(default=())
+    signature: np.ndarray = field(default_factory=lambda: np.zeros((3, 0), dtype=int))
+    camera_ids: tuple[int, ...] = ()
+
+    @property
+    def views(self) -> tuple[dict[int, int], ...]:
+        """For each marker, {camera_id: blob index} of the views used (built on demand)."""
+        return tuple({cid: k for cid, k in zip(self.camera_ids, row) if k >= 0}
+                     for row in self.signature.tolist())
 
 
 class Triangulator:
@@ -271,7 +280,11 @@ class Triangulator:
         rejected = 0
         # reprojection gate: drop the worst view while it is out of the gate
         gate2 = self.reprojection_gate_px * self.reprojection_gate_px
-        for _ in range(len(sel) if float((res * res).sum(axis=2).max()) > gate2 else 0):
+        # (u^2 + v^2 <= 2 max(u^2, v^2): the cheap bound decides almost every set)
+        worst2 = float((res * res).max())
+        if 2.0 * worst2 > gate2:
+            worst2 = float((res * res).sum(axis=2).max())
+        for _ in range(len(sel) if worst2 > gate2 else 0):
             err = np.where(mask, np.hypot(res[..., 0], res[..., 1]), 0.0)  # (3, N)
             worst = err.argmax(axis=1)
             bad = err[np.arange(3), worst] > self.reprojection_gate_px
@@ -305,9 +318,6 @@ class Triangulator:
         rms = np.sqrt((res * res).sum(axis=(0, 2)) / np.maximum(used, 1)).tolist()
         used_l = used.tolist()
         residuals = {cid: rms[c] for c, cid in enumerate(ids) if used_l[c]}
-        sig_l = sig.tolist()
-        views = tuple({cid: row[c] for c, cid in enumerate(ids) if row[c] >= 0}
-                      for row in sig_l)
         counters['solved'] += 1
         self.last_reason = ''
         self._previous = (self._last if self._last is not None else None)
@@ -320,7 +330,7 @@ class Triangulator:
                                    pose=pose, pose_covariance=pose_cov,
                                    camera_counts=mask.sum(axis=1), residuals=residuals,
                                    rejected_views=rejected, geometry_error=geometry_error,
-                                   views=views)
+                                   signature=sig, camera_ids=tuple(ids))
 
     @staticmethod
     def _refine(P: np.ndarray, uv: np.ndarray, mask: np.ndarray, X0: np.ndarray,
