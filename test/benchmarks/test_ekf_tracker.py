@@ -7,6 +7,12 @@ import pytest
 from ekf_tracker import synthetic as syn
 from ekf_tracker.conversions import cloud_from_markers, markers_from_cloud, odometry_from_filter
 from ekf_tracker.filter import EkfConfig, WinderEkf
+from ekf_tracker.presets import preset_config
+
+#: tuned = EkfConfig.tuned() (16 states); shipped = params/ekf_tuned.yaml's preset with its
+#: four bias states (20 states, R x 1.25); paper = the paper's noise
+CONFIGS = {'tuned': EkfConfig.tuned, 'shipped': lambda: preset_config('tuned'),
+           'paper': EkfConfig.paper}
 
 ROUNDS = 4000
 SAMPLES = list(syn.stream(syn.SyntheticConfig(duration_s=60.0, drop_probability=0.0,
@@ -31,16 +37,17 @@ def stepper(mode, engine, config):
 
 @pytest.mark.parametrize('engine', ['numpy', 'filterpy'])
 @pytest.mark.parametrize('mode', ['markers', 'pose'])
-@pytest.mark.parametrize('preset', ['tuned', 'paper'])
+@pytest.mark.parametrize('preset', list(CONFIGS))
 def test_predict_update_step(benchmark, mode, engine, preset):
-    config = EkfConfig.tuned() if preset == 'tuned' else EkfConfig.paper()
+    config = CONFIGS[preset]()
     ekf, step = stepper(mode, engine, config)
     assert benchmark.pedantic(step, rounds=ROUNDS, iterations=1) == 'applied'
     assert ekf.counters['gated'] <= 2
 
 
-def test_predict_at(benchmark):
-    ekf, _ = stepper('markers', 'numpy', EkfConfig.tuned())
+@pytest.mark.parametrize('preset', ['tuned', 'shipped'])
+def test_predict_at(benchmark, preset):
+    ekf, _ = stepper('markers', 'numpy', CONFIGS[preset]())
     t = ekf.time + 0.005
     mean, _ = benchmark(ekf.predict_at, t)
     assert np.isfinite(mean).all()
