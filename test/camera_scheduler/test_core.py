@@ -287,3 +287,39 @@ def test_coverage_holds_for_any_start_and_wake_up_delay(site, start_deg, wake, p
     result = simulate(moved, cfg, laps=1.0, wake_delay_s=wake, seed=int(start_deg))
     assert result.covered.min() >= 2
     assert compute_metrics(result).chatter == 0
+
+
+def _run_with_a_lagging_estimate(site, confirm_camera):
+    """Cameras deliver the true markers from t = 0; from 0.4 s the estimate runs 150 mm ahead
+    of the winder (a stalled estimator extrapolating). ``confirm_camera`` (or None) delivers
+    frames of the *estimated* pose instead, which then confirm the estimate."""
+    route = site.route
+    sched = CameraScheduler(site)
+    for k in range(int(2.5 / 0.01)):
+        t = k * 0.01
+        x, y, z, yaw, vx, vy, w = route.state_at(t)
+        lead = 0.15 / math.hypot(vx, vy) if t >= 0.4 else 0.0   # s ahead on the route
+        ahead = estimate_at(route, t + lead)   # where the winder will be, stamped now
+        sched.update_estimate(replace(ahead, t=t))
+        for cid in site.camera_ids:
+            if not sched.enabled()[cid]:
+                continue
+            state = route.state_at(t + lead if cid == confirm_camera else t)
+            pix = site.camera(cid).project(site.markers.world_points(*state[:4]))
+            inside = ((pix >= 0) & (pix <= [1024, 768])).all()
+            sched.on_frame(cid, t, np.column_stack([pix, np.full(3, 3.0)]) if inside
+                           else np.zeros((0, 3)))
+        if k % 2 == 0:
+            sched.step(t)
+    return sched
+
+
+def test_a_camera_is_not_failed_on_an_estimate_no_camera_confirms(site):
+    sched = _run_with_a_lagging_estimate(site, confirm_camera=None)
+    assert sched.failed() == [] and sched.stats.failures == 0
+    assert sched.stats.unconfirmed_failures > 0
+
+
+def test_a_camera_is_failed_when_another_confirms_the_estimate(site):
+    sched = _run_with_a_lagging_estimate(site, confirm_camera=2)
+    assert 1 in sched.failed() and 2 not in sched.failed()

@@ -34,7 +34,9 @@ Shared rules, in order, at every ``step``:
 1. failure: an enabled camera that has had its wake-up horizon and is predicted
    to see the markers (inflated clearance >= ``wake_margin_px``, footprint
    model for both policies) but delivers no good frame for ``fail_frames``
-   frame periods, or that delivers no frame at all within
+   frame periods -- when it delivers frames, only while another camera's frames
+   confirm the estimate (else the estimate is as likely wrong as the camera:
+   ``unconfirmed_failures`` counts these) -- or that delivers no frame at all within
    max(``wake_timeout_s``, horizon) of its wake command, is marked FAILED and
    switched off; after ``retry_after_s`` it is ASLEEP again and may be woken.
 2. no fix yet, estimate older than ``odom_timeout_s`` or position sigma above
@@ -179,6 +181,7 @@ class SchedulerStats:
     activations: int = 0
     deactivations: int = 0
     failures: int = 0
+    unconfirmed_failures: int = 0   # failure checks skipped: no camera confirmed the estimate
     retries: int = 0
     replacements: int = 0
     frames: int = 0
@@ -433,6 +436,14 @@ class CameraScheduler:
         self._count_coverage(t)
         return decisions
 
+    def _estimate_confirmed(self, camera_id: int, t: float) -> bool:
+        """True when another enabled camera's frames match the estimate now (a good frame
+        within ``good_frame_timeout_s``): then a camera whose frames do not is to blame.
+        """
+        timeout = self.config.good_frame_timeout_s
+        return any(c.enabled and t - c.last_good_t <= timeout
+                   for cid, c in self._cams.items() if cid != camera_id)
+
     def _switch(self, cam: _Cam, on: bool, t: float) -> None:
         if on == cam.enabled:
             return
@@ -483,11 +494,19 @@ class CameraScheduler:
                 cam.expect_start = t
             silent = t - max(cam.expect_start, cam.last_good_t)
             if silent >= cfg.fail_frames * frame_period - 1e-9:
+                delivering_frames = t - cam.last_frame_t <= silent
+                if delivering_frames and not self._estimate_confirmed(cid, t):
+                    # frames arrive but none matches the prediction, and no other camera's
+                    # do either: the estimate is as likely wrong as the camera (a stalled
+                    # estimator extrapolating); it is not blamed. The EKF times out, the
+                    # scheduler goes 'lost' and wakes every camera.
+                    self.stats.unconfirmed_failures += 1
+                    continue
                 self._switch(cam, False, t)
                 cam.failed_until = t + cfg.retry_after_s
                 cam.failures += 1
                 self.stats.failures += 1
-                what = 'no frames' if t - cam.last_frame_t > silent else 'no good frames'
+                what = 'no good frames' if delivering_frames else 'no frames'
                 reasons[cid] = (f'camera_{cid:02d} failed: should see the markers, {what} '
                                 f'for {silent:.2f} s ({cfg.fail_frames} frames)')
 

@@ -252,6 +252,7 @@ class CameraSchedulerNode(Node):
         d.set_value('switches', self._switches)
         d.set_value('failed_cameras', ','.join(str(c) for c in failed))
         d.set_value('failures', st.failures)
+        d.set_value('unconfirmed_failures', st.unconfirmed_failures)
         d.set_value('replacements', st.replacements)
         d.set_value('retries', st.retries)
         d.set_value('frames', st.frames)
