@@ -42,6 +42,17 @@ def best_of(fn, repeat: int) -> float:
     return best
 
 
+def interleaved_best_of(fns, repeat: int) -> list[float]:
+    """Fastest of ``repeat`` rounds of each of ``fns``, the rounds taken in turn, seconds."""
+    best = [float('inf')] * len(fns)
+    for _ in range(repeat):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--rig', default='params/rig.yaml')
@@ -118,11 +129,10 @@ def main() -> None:
 
     rows = []
     t_full = best_of(lambda: [tri.solve(s) for s, _ in keep], args.repeat)
-    t_ours_b = best_of(ours_batch, args.repeat)
-    t_ours2 = best_of(ours_two, args.repeat)
-    t_ours2_lin = best_of(ours_two_linear, args.repeat)
-    t_cv2 = best_of(cv2_batch, args.repeat)
-    t_cv2_set = best_of(cv2_per_set, args.repeat)
+    # the batched methods round-robin, so that a burst of load on this shared machine
+    # hits them alike; each keeps its fastest round
+    t_ours_b, t_ours2, t_ours2_lin, t_cv2, t_cv2_set = interleaved_best_of(
+        [ours_batch, ours_two, ours_two_linear, cv2_batch, cv2_per_set], args.repeat)
     rows.append(('LSVLS Triangulator.solve (corr.+label+DLT+GN), per set call', rms(ours, truth),
                  t_full / (3 * n_sets)))
     rows.append(('LSVLS DLT+GN, N views, batched', rms(ours_b, truth), t_ours_b / n_pts))

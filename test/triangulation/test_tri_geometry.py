@@ -6,6 +6,7 @@ import pytest
 from synth import ring_site
 
 from triangulation.geometry import (
+    CLOSED_FORM_MIN_BATCH,
     dlt_basis,
     dlt_from_basis,
     dlt_triangulate,
@@ -120,3 +121,30 @@ def test_inverse_is_that_of_the_returned_information_and_one_view_is_singular():
         refine_points(P, uv, one, X0, with_inverse=True)
     from triangulation.triangulate import Triangulator
     assert Triangulator._refine(P, uv, one, X0, 1, one.astype(float)) is None
+
+
+def test_large_batches_solve_in_closed_form_with_the_same_result():
+    # >= CLOSED_FORM_MIN_BATCH points take the adjugate path; in chunks of 4, LAPACK's
+    rng = np.random.default_rng(3)
+    n = 40
+    assert n >= CLOSED_FORM_MIN_BATCH > 4
+    X = np.column_stack([rng.uniform(1.7, 2.3, n), rng.uniform(-0.3, 0.3, n),
+                         rng.uniform(0.0, 0.6, n)])
+    uv = np.stack([project(x) for x in X]) + rng.normal(0.0, 0.5, (n, 4, 2))
+    mask = rng.random((n, 4)) < 0.8
+    mask[:, :2] = True
+    weights = rng.uniform(0.5, 2.0, (n, 4))
+    basis = dlt_basis(P)
+    X0 = dlt_from_basis(basis, uv, mask)
+    big = refine_points(P, uv, mask, X0, iterations=2, weights=weights, with_inverse=True)
+    for k in range(0, n, 4):
+        part = slice(k, k + 4)
+        assert np.allclose(X0[part], dlt_from_basis(basis, uv[part], mask[part]), atol=1e-9)
+        small = refine_points(P, uv[part], mask[part], X0[part], iterations=2,
+                              weights=weights[part], with_inverse=True)
+        for a, b in zip(big, small):
+            assert np.allclose(a[part], b, rtol=1e-9, atol=1e-12)
+    one = np.zeros((n, 4), dtype=bool)
+    one[:, 0] = True          # one view each: singular in the closed form too
+    with pytest.raises(np.linalg.LinAlgError):
+        refine_points(P, uv, one, X0, with_inverse=True)

@@ -82,6 +82,32 @@ def dlt_triangulate(P: np.ndarray, uv: np.ndarray, mask: np.ndarray) -> np.ndarr
     return X
 
 
+#: batches at least this large solve their 3x3 systems in closed form (``_inverse_sym3``):
+#: elementwise over the batch beats LAPACK's per-matrix calls there, not for a few points
+CLOSED_FORM_MIN_BATCH = 16
+
+
+def _inverse_sym3(A: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) inverses of symmetric 3x3 matrices by their adjugate. Raises LinAlgError,
+    as ``np.linalg.inv`` does for a singular one, when one is not finite or numerically
+    singular: |det| <= 1e-12 of the product of its diagonal (the bound of det for a
+    positive definite matrix), i.e. all views of a point on one ray.
+    """
+    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
+    d, e, f = A[:, 1, 1], A[:, 1, 2], A[:, 2, 2]
+    c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+    det = a * c00 + b * c01 + c * c02
+    if not (np.isfinite(det).all() and (np.abs(det) > 1e-12 * np.abs(a * d * f)).all()):
+        raise np.linalg.LinAlgError('singular 3x3 system')
+    out = np.empty_like(A)
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = c00, c01, c02
+    out[:, 1, 1], out[:, 1, 2] = a * f - c * c, b * c - a * e
+    out[:, 2, 2] = a * d - b * b
+    out[:, 1, 0], out[:, 2, 0], out[:, 2, 1] = c01, c02, out[:, 1, 2]
+    out /= det[:, None, None]
+    return out
+
+
 def dlt_basis(P: np.ndarray) -> np.ndarray:
     """(V, 4, 16) per-camera terms of the DLT normal matrix, for ``dlt_from_basis``.
 
@@ -122,7 +148,10 @@ def dlt_from_basis(basis: np.ndarray, uv: np.ndarray, mask: np.ndarray) -> np.nd
         few = mask.sum(axis=1) < 2
         AtA[few] = np.eye(3)
     try:
-        X = np.linalg.solve(AtA, Atb)[..., 0]
+        if b >= CLOSED_FORM_MIN_BATCH:
+            X = (_inverse_sym3(AtA) @ Atb)[..., 0]
+        else:
+            X = np.linalg.solve(AtA, Atb)[..., 0]
     except np.linalg.LinAlgError:
         X = np.einsum('bij,bj->bi', np.linalg.pinv(AtA), Atb[..., 0])
         X[np.abs(np.linalg.det(AtA)) < 1e-18] = np.nan
@@ -196,7 +225,10 @@ def refine_points(P: np.ndarray, uv: np.ndarray, mask: np.ndarray, X0: np.ndarra
         JtJ = JWt @ Jf
         if iterations <= 0:
             break
-        if it == last and with_inverse:
+        if b >= CLOSED_FORM_MIN_BATCH:
+            inverse = _inverse_sym3(JtJ)
+            dx = inverse @ (JWt @ r.reshape(b, -1, 1))
+        elif it == last and with_inverse:
             inverse = np.linalg.inv(JtJ)
             dx = inverse @ (JWt @ r.reshape(b, -1, 1))  # (B, 3, 1)
         else:
