@@ -636,7 +636,7 @@ class WinderEkf:
             def measured(v: np.ndarray) -> np.ndarray:
                 return v[:4] + v[model.BIAS] if biased else v[:4]
             if meas.kind == 'pose':
-                kf.update(meas.z, lambda _x: h, lambda v: measured(v), R=meas.r,
+                kf.update(meas.z, lambda _x: h, measured, R=meas.r,
                           residual=model.pose_residual)
             else:
                 kf.update(meas.z, lambda _x: h,
