@@ -29,6 +29,9 @@ triangulator:
     track_gate_px: 8.0
     # longest time (s) between two sets for tracking
     track_max_gap: 0.05
+    # prior sigma (s) of each camera's constant stamp offset, estimated from the
+    # reprojection residuals of tracked sets and corrected; 0 = no estimate
+    time_offset_prior_s: 0.003
     # variance written for roll and pitch (not observed), rad^2
     roll_pitch_variance: 1000000.0
     # sets stamped more than this (s) ahead of the node clock are dropped

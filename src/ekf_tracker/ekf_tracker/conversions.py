@@ -18,21 +18,14 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import PointCloud2
 
-from lsvls_ros.conversions import (  # noqa: F401 - MARKER_FIELDS is re-exported
+from lsvls_ros.conversions import (
     cloud_to_markers,
     embed_pose_covariance,
-    MARKER_FIELDS,
     markers_to_cloud,
     odometry_from_state,
-    POSE_COVARIANCE_INDEX,
     pose_from_pose_with_covariance,
     pose_with_covariance,
-    seconds_to_stamp,
-    stamp_to_seconds,
 )
-
-#: Indices (x, y, z, yaw) in the 6x6 ROS pose covariance.
-POSE_INDEX = POSE_COVARIANCE_INDEX
 
 
 class MessageError(ValueError):

@@ -19,24 +19,20 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 import numpy as np
 from sensor_msgs.msg import PointCloud2
 
-from lsvls_ros.conversions import (  # noqa: F401 - the cloud helpers are re-exported
-    cloud_to_markers,
+from lsvls_ros.conversions import (
+    cloud_to_markers,  # noqa: F401 - re-exported: the /winder/markers cloud
     make_cloud,
-    MARKER_FIELDS,
-    markers_to_cloud,
-    POSE_COVARIANCE_INDEX,
+    MARKER_FIELDS,  # noqa: F401 - re-exported
+    markers_to_cloud,  # noqa: F401 - re-exported
     pose_from_pose_with_covariance,
     pose_with_covariance,
     read_cloud,
-    seconds_to_stamp,
     stamp_to_seconds,
 )
 from triangulation.sync import FrameSet
 
 IR_FIELDS = ('camera_id', 'u', 'v', 'size', 'sigma_scale')
 IR_REQUIRED = ('camera_id', 'u', 'v', 'size')
-#: (x, y, z, yaw) -> indices in the 6x6 (x, y, z, roll, pitch, yaw) covariance
-POSE_INDEX = POSE_COVARIANCE_INDEX
 
 
 # ---------------------------------------------------------------- /ir_frames

@@ -139,9 +139,8 @@ def find_clusters(P: np.ndarray, F: np.ndarray, uv: np.ndarray, counts: tuple[in
     k = X.shape[0]
     # support: nearest blob in every camera
     proj, w = project_batch(P, X)  # (K, N, 2), (K, N)
-    kmax = int(max(counts))
-    blobs = np.full((n, kmax, 2), _FAR)
-    blobs[cam, local] = uv
+    slot, valid = camera_slots(tuple(counts))
+    blobs = np.where(valid[..., None], uv[slot], _FAR)  # (N, kmax, 2)
     dist = np.hypot(proj[:, :, None, 0] - blobs[None, :, :, 0],
                     proj[:, :, None, 1] - blobs[None, :, :, 1])  # (K, N, Kmax)
     best = dist.argmin(axis=2)

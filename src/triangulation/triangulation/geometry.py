@@ -70,15 +70,30 @@ def dlt_triangulate(P: np.ndarray, uv: np.ndarray, mask: np.ndarray) -> np.ndarr
     At = rows[..., :3].transpose(0, 2, 1)
     AtA = At @ rows[..., :3]
     Atb = -(At @ rows[..., 3:4])
-    few = mask.sum(axis=1) < 2
-    if few.any():
+    return _solve_normal3(AtA, Atb, mask.sum(axis=1), closed_form=False)
+
+
+def _solve_normal3(AtA: np.ndarray, Atb: np.ndarray, views: np.ndarray, *,
+                   closed_form: bool) -> np.ndarray:
+    """(B, 3) solutions of the DLT normal equations AtA X = Atb ((B, 3, 3), (B, 3, 1);
+    AtA is overwritten where a point has fewer than two ``views`` (B,)). NaN rows where
+    fewer than two views or the system is singular. ``closed_form``: the adjugate
+    (``_inverse_sym3``) instead of LAPACK.
+    """
+    few = None
+    if min(views.tolist(), default=2) < 2:  # plain Python: numpy's any() costs more here
+        few = views < 2
         AtA[few] = np.eye(3)
     try:
-        X = np.linalg.solve(AtA, Atb)[..., 0]
+        if closed_form:
+            X = (_inverse_sym3(AtA) @ Atb)[..., 0]
+        else:
+            X = np.linalg.solve(AtA, Atb)[..., 0]
     except np.linalg.LinAlgError:
         X = np.einsum('bij,bj->bi', np.linalg.pinv(AtA), Atb[..., 0])
         X[np.abs(np.linalg.det(AtA)) < 1e-18] = np.nan
-    X[few] = np.nan
+    if few is not None:
+        X[few] = np.nan
     return X
 
 
@@ -142,22 +157,8 @@ def dlt_from_basis(basis: np.ndarray, uv: np.ndarray, mask: np.ndarray) -> np.nd
     coeff[..., 3] = uv[..., 0] * uv[..., 0] + uv[..., 1] * uv[..., 1]
     coeff = np.where(mask[..., None], coeff, 0.0)
     A = (coeff.reshape(b, 4 * v) @ basis.reshape(4 * v, 16)).reshape(b, 4, 4)
-    AtA, Atb = A[:, :3, :3], -A[:, :3, 3:]
-    few = None
-    if min(mask.sum(axis=1).tolist()) < 2:  # plain Python: numpy's any() costs more here
-        few = mask.sum(axis=1) < 2
-        AtA[few] = np.eye(3)
-    try:
-        if b >= CLOSED_FORM_MIN_BATCH:
-            X = (_inverse_sym3(AtA) @ Atb)[..., 0]
-        else:
-            X = np.linalg.solve(AtA, Atb)[..., 0]
-    except np.linalg.LinAlgError:
-        X = np.einsum('bij,bj->bi', np.linalg.pinv(AtA), Atb[..., 0])
-        X[np.abs(np.linalg.det(AtA)) < 1e-18] = np.nan
-    if few is not None:
-        X[few] = np.nan
-    return X
+    return _solve_normal3(A[:, :3, :3], -A[:, :3, 3:], mask.sum(axis=1),
+                          closed_form=b >= CLOSED_FORM_MIN_BATCH)
 
 
 def project_batch(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

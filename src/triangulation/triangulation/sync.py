@@ -408,10 +408,11 @@ class FrameSynchroniser:
                 'observations': float(self._skew_n)}
 
     # ------------------------------------------------------------------ input
-    def _clean_blobs(self, blobs: np.ndarray) -> np.ndarray | None:
+    def _clean_blobs(self, blobs: np.ndarray) -> tuple[np.ndarray, list] | None:
+        """(valid blobs (K, 3), the same as Python rows), or None for a bad frame."""
         arr = np.array(blobs, dtype=float)  # a copy: the caller may reuse its buffer
         if arr.size == 0:
-            return EMPTY_BLOBS
+            return EMPTY_BLOBS, []
         if arr.ndim != 2 or arr.shape[1] != 3:
             self.counters['malformed_frame'] += 1
             return None
@@ -419,15 +420,17 @@ class FrameSynchroniser:
             self.counters['too_many_blobs'] += 1
             return None
         width, height, max_size = self.width, self.height, self.max_size
+        rows = arr.tolist()
         if all(0.0 <= u <= width and 0.0 <= v <= height and 0.0 <= size <= max_size
-               for u, v, size in arr.tolist()):
-            return arr  # all finite (NaN fails every comparison) and in range
+               for u, v, size in rows):
+            return arr, rows  # all finite (NaN fails every comparison) and in range
         with np.errstate(invalid='ignore'):
             ok = (np.isfinite(arr).all(axis=1) & (arr[:, 0] >= 0.0) & (arr[:, 0] <= self.width)
                   & (arr[:, 1] >= 0.0) & (arr[:, 1] <= self.height) & (arr[:, 2] >= 0.0)
                   & (arr[:, 2] <= self.max_size))
         self.counters['invalid_blobs'] += int(arr.shape[0] - np.count_nonzero(ok))
-        return arr[ok]
+        arr = arr[ok]
+        return arr, arr.tolist()
 
     def push(self, camera_id: int, stamp: float, blobs: np.ndarray,
              receive_time: float | None = None) -> list[FrameSet]:
@@ -472,9 +475,10 @@ class FrameSynchroniser:
         if stamp <= state.last_raw:
             self.counters['non_monotonic_stamp'] += 1
             return []
-        clean = self._clean_blobs(blobs)
-        if clean is None:
+        cleaned = self._clean_blobs(blobs)
+        if cleaned is None:
             return []
+        clean, rows = cleaned
         clock = state.clock
         if stamp - state.last_raw > self.reset_gap:
             if clock.count:
@@ -495,7 +499,7 @@ class FrameSynchroniser:
         t = corrected if self.compensate else stamp
         state.last_raw = stamp
         state.newest = t
-        state.frames.append(_Frame(index, stamp, t, clean, clean.tolist()))
+        state.frames.append(_Frame(index, stamp, t, clean, rows))
         self.counters['frames'] += 1
         if self._next_epoch is None:
             self._next_epoch = math.ceil(t / self.period) * self.period

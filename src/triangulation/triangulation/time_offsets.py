@@ -37,6 +37,9 @@ import numpy as np
 
 from lsvls_core.config import require_positive
 
+#: s: default prior sigma of a camera's stamp offset (the simulated cameras' spread is 2 ms)
+DEFAULT_PRIOR_SIGMA_S = 0.003
+
 
 class TimeOffsetEstimator:
     """Per-camera constant stamp offsets (s) of the cameras at indices 0 .. n-1.
@@ -50,7 +53,8 @@ class TimeOffsetEstimator:
     max_offset_s : s, estimates are clipped to this magnitude
     """
 
-    def __init__(self, n_cameras: int, *, pixel_sigma: float, prior_sigma_s: float = 0.003,
+    def __init__(self, n_cameras: int, *, pixel_sigma: float,
+                 prior_sigma_s: float = DEFAULT_PRIOR_SIGMA_S,
                  drift_sigma_s: float = 1e-5, max_offset_s: float = 0.02) -> None:
         for name, value in (('pixel_sigma', pixel_sigma), ('prior_sigma_s', prior_sigma_s),
                             ('max_offset_s', max_offset_s)):

@@ -35,7 +35,7 @@ from triangulation.geometry import (
     refine_points,
 )
 from triangulation.sync import FrameSet
-from triangulation.time_offsets import TimeOffsetEstimator
+from triangulation.time_offsets import DEFAULT_PRIOR_SIGMA_S, TimeOffsetEstimator
 
 #: Default pixel noise, px: 0.5 px Gaussian plus integer rounding (1/12 px^2).
 DEFAULT_PIXEL_SIGMA = math.sqrt(0.5 ** 2 + 1.0 / 12.0)
@@ -99,14 +99,16 @@ class Triangulator:
         full search (``triangulation.correspondence``) is the fallback
     track_max_gap : longest time (s) between two sets for tracking
     time_offset_prior_s : prior sigma (s) of the per-camera stamp-offset estimation
-        (``triangulation.time_offsets``); 0 = no estimation and no correction
+        (``triangulation.time_offsets``, tracked sets only); 0 = no estimation and no
+        correction (nor with track_gate_px 0)
     """
 
     def __init__(self, site: Site, pixel_sigma: float = DEFAULT_PIXEL_SIGMA, *,
                  epipolar_gate_px: float = 4.0, reprojection_gate_px: float = 4.0,
                  geometry_tolerance_m: float = 0.03, z_range: tuple[float, float] = (-1.0, 3.0),
                  max_blobs: int = 4, refine_iterations: int = 1, track_gate_px: float = 8.0,
-                 track_max_gap: float = 0.05, time_offset_prior_s: float = 0.003) -> None:
+                 track_max_gap: float = 0.05,
+                 time_offset_prior_s: float = DEFAULT_PRIOR_SIGMA_S) -> None:
         if not pixel_sigma > 0:
             raise ValueError('pixel_sigma must be positive')
         self.site = site
@@ -140,9 +142,11 @@ class Triangulator:
         self._F = F
         d = site.markers.pairwise_distances
         self.expected = (d[(0, 1)], d[(0, 2)], d[(1, 2)])
+        # the offsets are estimated and applied on tracked sets only (their pixel velocities
+        # come from the previous set): no tracking, no estimator
         self.time_offsets = (TimeOffsetEstimator(n, pixel_sigma=self.pixel_sigma,
                                                  prior_sigma_s=time_offset_prior_s)
-                             if time_offset_prior_s > 0 else None)
+                             if time_offset_prior_s > 0 and track_gate_px > 0 else None)
         self.counters: Counter[str] = Counter()
         self.last_reason = ''
 
@@ -231,13 +235,12 @@ class Triangulator:
         if self.track_gate_px > 0 and self._track is not None:
             tracked = self._from_track(stamp, P, uv, weights, counts)
             if tracked is not None:
-                sig, uv_c, wts, pred, proj = tracked
+                sig, uv_c, wts, proj, dt = tracked
                 mask = sig >= 0
                 if self.time_offsets is not None:
                     # (projection of the prediction - last projection) / dt; 0 for a
                     # camera that did not see the last set
                     moved = proj - self._last_proj[sel].transpose(1, 0, 2)
-                    dt = stamp - self._track[0]
                     pixel_velocity = np.where(moved == moved, moved, 0.0) / dt  # nan -> 0
                     uv_c = uv_c + self.time_offsets.corrections(sel, pixel_velocity) * \
                         mask[..., None]
@@ -367,7 +370,8 @@ class Triangulator:
         ``track_gate_px``. Accepted when no blob is shared and every marker has two
         views; the caller refines them (DLT of the tracked views, then Gauss-Newton)
         and accepts the result when the refined markers match the layout with p1 still
-        on the left (else the full search runs).
+        on the left (else the full search runs). Returns (signature, pixels, weights,
+        projections of the prediction, time since the previous set) or None.
         """
         last_t, last_x = self._track
         dt = stamp - last_t
@@ -395,7 +399,7 @@ class Triangulator:
         sig = np.where(ok, nearest, -1)
         uv_c = uv[flat_a] * ok[..., None]
         wts = weights[flat_a] * ok
-        return sig, uv_c, wts, pred, proj
+        return sig, uv_c, wts, proj, dt
 
     def _check_layout(self, X: np.ndarray) -> float | None:
         """Largest marker-distance mismatch (m) of (3, 3) p1, p2, p3, or None when the

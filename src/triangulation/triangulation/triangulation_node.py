@@ -23,6 +23,7 @@ from lsvls_ros.qos import RELIABLE_QOS
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 from triangulation.conversions import cloud_to_observations, markers_to_cloud, pose_to_msg
+from triangulation.time_offsets import DEFAULT_PRIOR_SIGMA_S
 from triangulation.triangulate import DEFAULT_PIXEL_SIGMA, Triangulator
 
 NODE_NAME = 'triangulator'
@@ -48,9 +49,9 @@ SPECS = (
               100.0),
     ParamSpec('track_max_gap', 0.05, 'longest time between two sets for tracking', 's', 0.0,
               10.0),
-    ParamSpec('time_offset_prior_s', 0.003, 'prior sigma of the online estimate of each '
-              "camera's constant stamp offset (triangulation.time_offsets); 0 = off", 's', 0.0,
-              1.0, read_only=True),
+    ParamSpec('time_offset_prior_s', DEFAULT_PRIOR_SIGMA_S, 'prior sigma of the online '
+              "estimate of each camera's constant stamp offset (triangulation.time_offsets); "
+              '0 = off', 's', 0.0, 1.0, read_only=True),
     ParamSpec('roll_pitch_variance', 1e6, 'variance written for the unobserved roll and pitch',
               'rad^2', 0.0, 1e12),
     ParamSpec('max_future', 0.5, 'sets stamped further ahead of the node clock are dropped',
