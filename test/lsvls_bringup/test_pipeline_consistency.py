@@ -10,8 +10,9 @@ chi2(dof * runs) / runs: exact for one sample per run, conservative for time ave
 
 import pytest
 
+from lsvls_bringup.evaluation import chi2_interval
 from lsvls_bringup.offline import ekf_config
-from lsvls_bringup.simulated_pipeline import chi2_bounds, consistency
+from lsvls_bringup.simulated_pipeline import consistency
 from lsvls_core.rig import load_site
 from lsvls_ros.site import default_rig_file, params_dir
 
@@ -43,4 +44,4 @@ def test_without_the_bias_states_the_filter_is_overconfident(site, shipped):
     runs = 2
     out = consistency(site, shipped.with_(bias_sigma=(0.0, 0.0, 0.0, 0.0)), runs=runs,
                       duration_s=DURATION_S, first_seed=11)
-    assert out['nees'] > chi2_bounds(3, runs)[1], out
+    assert out['nees'] > chi2_interval(3, runs)[1], out

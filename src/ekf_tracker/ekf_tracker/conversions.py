@@ -5,8 +5,9 @@
   camera_count, world frame ``map``.
 * ``/winder/pose_measured`` (geometry_msgs/PoseWithCovarianceStamped): x, y, z,
   yaw; 6x6 covariance over (x, y, z, roll, pitch, yaw).
-* ``/winder/odom`` (nav_msgs/Odometry): built from the filter state (16,) and
-  covariance (16, 16); twist and its covariance in the child frame.
+* ``/winder/odom`` (nav_msgs/Odometry): built from the filter state (n,) and
+  covariance (n, n), n = 16 or 20 (bias states, unused here: the first 8 states are
+  read); twist and its covariance in the child frame.
 """
 
 from __future__ import annotations
@@ -54,12 +55,12 @@ def pose_from_msg(msg: PoseWithCovarianceStamped) -> tuple[float, np.ndarray, np
 
 def pose_msg_from_state(stamp_s: float, frame_id: str, mean: np.ndarray, cov: np.ndarray,
                         unobserved_variance: float) -> PoseWithCovarianceStamped:
-    """Pose part of a state (16,) / covariance (16, 16) -> PoseWithCovarianceStamped."""
+    """Pose part of a state (n,) / covariance (n, n) -> PoseWithCovarianceStamped."""
     return pose_with_covariance(stamp_s, frame_id, mean[:4], cov[:4, :4], unobserved_variance)
 
 
 def pose_covariance(cov: np.ndarray, unobserved_variance: float) -> np.ndarray:
-    """(6, 6) ROS pose covariance (x y z roll pitch yaw) from the state covariance (16, 16).
+    """(6, 6) ROS pose covariance (x y z roll pitch yaw) from the state covariance (n, n).
 
     Roll and pitch are not estimated (planar winder): variance ``unobserved_variance``.
     """
@@ -68,7 +69,7 @@ def pose_covariance(cov: np.ndarray, unobserved_variance: float) -> np.ndarray:
 
 def twist_and_covariance(mean: np.ndarray, cov: np.ndarray, unobserved_variance: float
                          ) -> tuple[np.ndarray, np.ndarray]:
-    """Child-frame twist (6,) and its (6, 6) covariance from the state (16,) / cov (16, 16).
+    """Child-frame twist (6,) and its (6, 6) covariance from the state (n,) / cov (n, n).
 
     twist = (R(theta)^T (vx, vy), vz, 0, 0, omega); the covariance is J P J^T with J
     the Jacobian of that map w.r.t. theta, vx, vy, vz and omega (the rotation
@@ -91,7 +92,7 @@ def twist_and_covariance(mean: np.ndarray, cov: np.ndarray, unobserved_variance:
 def odometry_from_filter(stamp_s: float, frame_id: str, child_frame_id: str,
                          mean: np.ndarray, cov: np.ndarray,
                          unobserved_variance: float = 1e6) -> Odometry:
-    """nav_msgs/Odometry of the filter state (16,) / covariance (16, 16) at ``stamp_s``.
+    """nav_msgs/Odometry of the filter state (n,) / covariance (n, n) at ``stamp_s``.
 
     Pose in ``frame_id`` (yaw = theta, wrapped by the quaternion), twist in
     ``child_frame_id``, both covariances filled.

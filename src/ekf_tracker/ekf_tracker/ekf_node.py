@@ -26,6 +26,7 @@ from ekf_tracker.conversions import (
     pose_msg_from_state,
 )
 from ekf_tracker.filter import EkfConfig, PAPER_Q_STEP, PAPER_R_POSE, tuned_snap_density, WinderEkf
+from ekf_tracker.model import THETA
 from ekf_tracker.presets import CONFIG_SCALARS, CONFIG_TUPLES, preset_config
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
@@ -133,8 +134,11 @@ class EkfNode(Node):
         floor = [float(v) for v in p['pose_variance_floor']]
         if len(floor) != 3:
             raise ParameterError('pose_variance_floor: needs 3 values (x, y, yaw)')
-        self._floor = np.zeros((self.ekf.dim, self.ekf.dim))
-        self._floor[[0, 1, 3], [0, 1, 3]] = floor
+        # None (the default, zeros): nothing is added on the 100 Hz publish path
+        self._floor = None
+        if any(floor):
+            self._floor = np.zeros((self.ekf.dim, self.ekf.dim))
+            self._floor[[0, 1, THETA], [0, 1, THETA]] = floor
         self._last_pub = -math.inf
         self._accepted_in_period = 0
         self._published_in_period = 0
@@ -211,7 +215,7 @@ class EkfNode(Node):
             ekf.reset()
             return
         self.odom_pub.publish(odometry_from_filter(t_pub, self._frame, self._child, mean,
-                                                   cov + self._floor, self._unobserved))
+                                                   self._with_floor(cov), self._unobserved))
         self._last_pub = t_pub
         self._published_in_period += 1
         if self.pred_pub is not None:
@@ -219,7 +223,12 @@ class EkfNode(Node):
             m2, c2 = ekf.predict_at(t_ahead)
             if np.isfinite(m2).all() and np.isfinite(c2).all():
                 self.pred_pub.publish(pose_msg_from_state(t_ahead, self._frame, m2,
-                                                          c2 + self._floor, self._unobserved))
+                                                          self._with_floor(c2),
+                                                          self._unobserved))
+
+    def _with_floor(self, cov: np.ndarray) -> np.ndarray:
+        """``cov`` with ``pose_variance_floor`` added to its x, y and yaw variances."""
+        return cov if self._floor is None else cov + self._floor
 
     def _on_diagnostics(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
@@ -254,8 +263,9 @@ class EkfNode(Node):
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m ekf_tracker.ekf_node --ros-args -p k:=v``."""
     return run_node(EkfNode, executable='ekf_tracker', specs=SPECS, argv=argv,
-                    summary='16-state constant-jerk EKF of the winder: /winder/markers or '
-                            '/winder/pose_measured in, nav_msgs/Odometry on /winder/odom out.')
+                    summary='Constant-jerk EKF of the winder (16 states, 20 with the bias): '
+                            '/winder/markers or /winder/pose_measured in, nav_msgs/Odometry '
+                            'on /winder/odom out.')
 
 
 if __name__ == '__main__':

@@ -1,11 +1,12 @@
-"""The winder EKF: 16-state constant-jerk filter on filterpy, ROS-free.
+"""The winder EKF: 16-state constant-jerk filter on filterpy (20 states with the
+measurement-bias states of ``EkfConfig.bias_sigma``), ROS-free.
 
 Usage (offline)::
 
     ekf = WinderEkf(EkfConfig.tuned())
     ekf.update_markers(t, markers, covs)      # (3, 3) m and (3, 3, 3) m^2, world frame
     ekf.update_pose(t, pose, cov)             # (4,) x y z theta and (4, 4)
-    mean, cov = ekf.predict_at(t_future)      # (16,), (16, 16); does not change the filter
+    mean, cov = ekf.predict_at(t_future)      # (dim,), (dim, dim); does not change the filter
     ekf.state, ekf.covariance, ekf.time, ekf.counters
 
 State order and units: see ``ekf_tracker.model``. Time is float seconds (the
@@ -118,6 +119,9 @@ class EkfConfig:
         measurement; False: R fixed (``r_pose`` / ``r_marker``).
     r_pose : (4,) fixed R diagonal of the pose mode (m^2, m^2, m^2, rad^2).
     r_marker : fixed variance of each marker coordinate in the markers mode, m^2.
+    measurement_cov_scale : factor on each measurement's own covariance (with
+        ``use_measurement_covariance``); the shipped tuned preset uses 1.25
+        (``presets.TUNED_COV_SCALE``).
     gate_probability : chi-square gate; a measurement whose NIS exceeds the
         quantile of this probability (dof = measurement size) is rejected. 1.0 = off.
     max_consecutive_gated : this many gated measurements in a row restart the filter.
@@ -212,6 +216,11 @@ class EkfConfig:
         """True when the filter carries the four measurement-bias states."""
         return any(v > 0.0 for v in self.bias_sigma)
 
+    @property
+    def state_dim(self) -> int:
+        """Number of filter states: 16, or 20 with the bias states (``model.BIAS``)."""
+        return model.DIM_X + (model.N_AXES if self.has_bias else 0)
+
     def with_(self, **changes) -> EkfConfig:
         """A copy with some fields changed."""
         return replace(self, **changes)
@@ -243,7 +252,8 @@ class _Snapshot:
 
 
 class WinderEkf:
-    """16-state constant-jerk EKF of the winder pose (see module docstring).
+    """Constant-jerk EKF of the winder pose, 16 states or 20 with the bias (see module
+    docstring).
 
     Attributes after construction: ``counters`` (Counter of outcomes and
     events), ``nis_sum`` / ``nis_count`` per measurement kind, ``last_nis``.
@@ -258,18 +268,21 @@ class WinderEkf:
         self.config = config or EkfConfig.tuned()
         self.engine = engine
         self._body = self.config.markers.body_points
-        #: number of states: 16, or 20 with the measurement bias (``model.BIAS``)
-        self.dim = model.DIM_X + (model.N_AXES if self.config.has_bias else 0)
+        #: number of states (``EkfConfig.state_dim``)
+        self.dim = self.config.state_dim
+        self._biased = self.dim > model.DIM_X
         self._kf = ExtendedKalmanFilter(dim_x=self.dim, dim_z=4) if engine == 'filterpy' \
             else None
         self._fast = model.FastModel(self.config.snap_density)
-        self._h_pose = model.pose_jacobian_h()
+        self._h_pose4 = np.eye(4)   # the pose measurement's H = [I4 0 (I4)], its pose block
         self._gates = {'pose': self._gate(4), 'markers': self._gate(9)}
         self._q_step = np.diag(np.asarray(self.config.q_per_step, dtype=float))
         self._zero_q = np.zeros((model.DIM_X, model.DIM_X))
         self._eye = np.eye(self.dim)
         self._bias_var = np.asarray(self.config.bias_sigma, dtype=float) ** 2
         self._bias_rate = 1.0 / self.config.bias_time_constant_s
+        self._bias_index = np.arange(model.DIM_X, self.dim)
+        self._full_zero = np.zeros((self.dim, self.dim))
         floor = self.config.min_variance
         self._floor4, self._floor9 = np.eye(4) * floor, np.eye(9) * floor
         self._r_pose_fixed = np.diag(self.config.r_pose) + self._floor4
@@ -293,12 +306,12 @@ class WinderEkf:
 
     @property
     def state(self) -> np.ndarray:
-        """(16,) copy of the current state (derivative-block order)."""
+        """(dim,) copy of the current state (derivative-block order, bias states last)."""
         return self._x.copy()
 
     @property
     def covariance(self) -> np.ndarray:
-        """(16, 16) copy of the current covariance."""
+        """(dim, dim) copy of the current covariance."""
         return self._p.copy()
 
     @property
@@ -333,20 +346,20 @@ class WinderEkf:
         stays at bias_sigma^2 (exact discretisation of the Gauss-Markov process).
         """
         f16, q16 = self._fast.transition(dt), self.process_noise(dt)
-        if self.dim == model.DIM_X:
+        if not self._biased:
             return f16, q16
-        f = np.zeros((self.dim, self.dim))
-        q = np.zeros((self.dim, self.dim))
+        f, q = self._full_zero.copy(), self._full_zero.copy()
         f[:model.DIM_X, :model.DIM_X] = f16
         q[:model.DIM_X, :model.DIM_X] = q16
         a = math.exp(-abs(dt) * self._bias_rate)
-        idx = np.arange(model.DIM_X, self.dim)
+        idx = self._bias_index
         f[idx, idx] = a
         q[idx, idx] = self._bias_var * (1.0 - a * a)
         return f, q
 
     def predict_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """State (16,) and covariance (16, 16) predicted to ``t`` s; the filter is not changed.
+        """State (dim,) and covariance (dim, dim) predicted to ``t`` s; the filter is not
+        changed.
 
         For ``t`` before the filter time the mean is extrapolated back exactly and
         the covariance is inflated by Q(|dt|) (conservative). Raises RuntimeError
@@ -555,11 +568,11 @@ class WinderEkf:
         x = np.zeros(self.dim)
         p = np.zeros((self.dim, self.dim))
         for j in range(4):
-            idx = [j, 4 + j, 8 + j]
+            idx = [model.POS.start + j, model.VEL.start + j, model.ACC.start + j]
             x[idx] = coef[j]
             p[np.ix_(idx, idx)] = cov[j]
         p[model.JERK, model.JERK] = np.diag(np.asarray(cfg.init_sigma_jerk) ** 2)
-        if self.dim > model.DIM_X:
+        if self._biased:
             # the fit is of pose + bias: with b ~ N(0, B), pose = fit - b has the extra
             # variance B and the covariance -B with b
             bias = np.diag(self._bias_var)
@@ -567,7 +580,7 @@ class WinderEkf:
             p[model.BIAS, model.BIAS] = bias
             p[model.POS, model.BIAS] = -bias
             p[model.BIAS, model.POS] = -bias
-        x[3] = model.wrap_pi(float(x[3]))
+        x[model.THETA] = model.wrap_pi(float(x[model.THETA]))
         self._x = x
         self._p = 0.5 * (p + p.T)
         self._t = fixes[-1].t
@@ -597,12 +610,12 @@ class WinderEkf:
         before = self._snapshot() if record else None
         self._predict(meas.t)
         x, p = self._x, self._p
-        biased = self.dim > model.DIM_X
+        biased = self._biased
         # the measurement sees u = pose + bias (u = pose without bias states); H = H4 M
         # with M = [I4 0 (I4)] picking u out of the state
         u = x[:4] + x[model.BIAS] if biased else x
         if meas.kind == 'pose':
-            h4 = self._h_pose[:, :4]
+            h4 = self._h_pose4
             y = model.pose_residual(meas.z, u[:4])
         else:
             h4 = model.markers_jacobian_h(u, self._body)[:, :4]

@@ -1,6 +1,7 @@
 """Constant-jerk motion model and the two measurement models of the winder EKF.
 
-State (16,) float64, ordered by derivative blocks, world frame ``map``::
+State (16,) float64, ordered by derivative blocks, world frame ``map`` (a filter with
+measurement-bias states appends four, ``BIAS``)::
 
     index  0  1  2  3 |  4  5  6  7 |  8  9 10 11 | 12 13 14 15
            x  y  z  th| vx vy vz w  | ax ay az w' | jx jy jz w''
@@ -38,7 +39,7 @@ VEL = slice(4, 8)
 ACC = slice(8, 12)
 JERK = slice(12, 16)
 #: Index slice of the measurement-bias states (x, y, z, theta) of a filter that has them
-#: (``EkfConfig.bias_sigma``): states 16-19, after the motion states.
+#: (``EkfConfig.bias_sigma``): the four states after the motion states.
 BIAS = slice(16, 20)
 #: Index of theta and of its rate.
 THETA = 3
@@ -160,20 +161,11 @@ class FastModel:
 
 
 # ---------------------------------------------------------------- measurement models
-def h_pose(x: np.ndarray) -> np.ndarray:
-    """(4,) predicted pose (x, y, z, theta) of state ``x`` (16,): paper eq. 11."""
-    return x[:4].copy()
-
-
-def pose_jacobian_h() -> np.ndarray:
-    """(4, 16) H = [I4 0] of the pose measurement."""
-    h = np.zeros((4, DIM_X))
-    h[:, :4] = _I4
-    return h
-
-
+# The pose measurement (paper eq. 11) is the state's pose, H = [I4 0] (with the bias
+# states, [I4 0 I4]); ``WinderEkf`` applies it directly.
 def h_markers(x: np.ndarray, body_points: np.ndarray) -> np.ndarray:
-    """(9,) predicted world positions of p1, p2, p3 (stacked) for state ``x`` (16,).
+    """(9,) predicted world positions of p1, p2, p3 (stacked) for the pose in the first
+    four entries of ``x`` (x, y, z, theta: a state, or the measured pose + bias (4,)).
 
     ``body_points`` (3, 3): marker rows in ``winder_base`` (metres). Marker i is at
     (x, y, z) + Rz(theta) b_i; theta enters nonlinearly through the body offsets.
@@ -188,7 +180,8 @@ def h_markers(x: np.ndarray, body_points: np.ndarray) -> np.ndarray:
 
 
 def markers_jacobian_h(x: np.ndarray, body_points: np.ndarray) -> np.ndarray:
-    """(9, 16) analytic Jacobian of ``h_markers`` at ``x``.
+    """(9, 16) analytic Jacobian of ``h_markers`` at ``x`` (columns 4-15, the derivative
+    blocks, are zero; the filter takes the first four, the pose).
 
     d p_i / d(x, y, z) = I3; d p_i / d theta = dRz/dtheta b_i
     = (-s bx - c by, c bx - s by, 0); zero for the derivative blocks.

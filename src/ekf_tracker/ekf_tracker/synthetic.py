@@ -20,7 +20,7 @@ import numpy as np
 
 from ekf_tracker import model
 from ekf_tracker.filter import WinderEkf, wobble_snap_densities
-from lsvls_core.markers import MarkerLayout, pose_from_markers, pose_jacobian, rotation_z
+from lsvls_core.markers import MarkerLayout, pose_covariance, pose_from_markers, rotation_z
 from lsvls_core.route import CircularRoute
 
 
@@ -130,11 +130,8 @@ def make_sample(cfg: SyntheticConfig, t: float, rng: np.random.Generator,
         sig = scale * np.array([cfg.sigma_across, cfg.sigma_along, cfg.sigma_z])
         covs[i] = rot @ np.diag(sig ** 2) @ rot.T
         markers[i] = true_markers[i] + rot @ (sig * rng.standard_normal(3))
-    r9 = np.zeros((9, 9))
-    for i in range(3):
-        r9[3 * i:3 * i + 3, 3 * i:3 * i + 3] = covs[i]
-    jac = pose_jacobian(markers)
-    return Sample(t, truth, markers, covs, pose_from_markers(markers), jac @ r9 @ jac.T)
+    return Sample(t, truth, markers, covs, pose_from_markers(markers),
+                  pose_covariance(markers, covs))
 
 
 @dataclass

@@ -118,6 +118,29 @@ def camera_frames(contents: BagContents) -> list[tuple[int, str, int, object]]:
     return out
 
 
+def estimate_frame(sync, tri, ekf, camera_id: int, stamp: float, blobs: np.ndarray,
+                   receive_time: float | None = None):
+    """Push one camera frame through the synchroniser, the triangulator and the EKF cores.
+
+    Yields (TriangulationResult or None, EKF outcome or '') for every frame set it completes
+    (None / '' when the set gave no pose).
+    """
+    for frame_set in sync.push(camera_id, stamp, blobs, receive_time=receive_time):
+        result = tri.solve(frame_set)
+        if result is None:
+            yield None, ''
+            continue
+        yield result, ekf.update_markers(result.stamp, result.markers,
+                                         result.marker_covariances)
+
+
+def pipeline_counters(sync, tri, ekf) -> dict:
+    """The counters of the three cores, prefixed sync_, tri_ and ekf_."""
+    return {**{f'sync_{k}': v for k, v in sync.counters.items()},
+            **{f'tri_{k}': v for k, v in tri.counters.items()},
+            **{f'ekf_{k}': v for k, v in ekf.counters.items()}}
+
+
 def run_pipeline_on_blobs(contents: BagContents, site: Site, preset: str,
                           params_dir: Path) -> OfflineResult:
     """Synchroniser + triangulator + EKF cores over the recorded camera frames."""
@@ -139,22 +162,17 @@ def run_pipeline_on_blobs(contents: BagContents, site: Site, preset: str,
         stamp = decoded.header.stamp.sec + decoded.header.stamp.nanosec * 1e-9
         blobs = np.array([[p.x, p.y, p.z] for p in decoded.polygon.points],
                          dtype=float).reshape(-1, 3)
-        for frame_set in sync.push(cid, stamp, blobs, receive_time=t_ns * 1e-9):
+        for result, outcome in estimate_frame(sync, tri, ekf, cid, stamp, blobs,
+                                              receive_time=t_ns * 1e-9):
             sets += 1
-            result = tri.solve(frame_set)
             if result is None:
                 continue
             measurements += 1
-            outcome = ekf.update_markers(result.stamp, result.markers,
-                                         result.marker_covariances)
             if ekf.initialised and outcome in ('applied', 'initialised', 'replayed'):
                 rows.append((result.stamp, ekf.state, ekf.covariance))
     cpu = time.process_time() - start
     est, covs = _series(rows)
-    counters = {**{f'sync_{k}': v for k, v in sync.counters.items()},
-                **{f'tri_{k}': v for k, v in tri.counters.items()},
-                **{f'ekf_{k}': v for k, v in ekf.counters.items()}}
-    return OfflineResult(est, covs, measurements, sets, cpu, counters)
+    return OfflineResult(est, covs, measurements, sets, cpu, pipeline_counters(sync, tri, ekf))
 
 
 def main(argv: list[str] | None = None) -> int:

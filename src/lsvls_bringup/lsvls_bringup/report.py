@@ -34,7 +34,7 @@ from lsvls_bringup.evaluation import (
     UNITS,
 )
 from lsvls_core.rig import load_site, Site
-from lsvls_ros.conversions import quaternion_to_yaw
+from lsvls_ros.conversions import quaternion_to_yaw, stamp_to_seconds
 
 GROUND_TRUTH = '/winder/ground_truth'
 ODOM = '/winder/odom'
@@ -43,8 +43,7 @@ POSE_MEASURED = '/winder/pose_measured'
 
 
 def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
+    return stamp_to_seconds(msg.header.stamp)
 
 
 def odometry_series(contents: BagContents, topic: str) -> tuple[Series, np.ndarray]:
@@ -136,6 +135,37 @@ def evaluate(contents: BagContents, site: Site, *, settle_s: float = SETTLE_S,
                            label=odom_topic)
 
 
+def latencies(contents: BagContents) -> dict[str, float]:
+    """Latencies (ms) of the recorded run: capture -> /winder/pose_measured receipt, capture
+    -> the newest set an arriving /winder/odom can hold, odom stamp -> receipt. They depend
+    on the bag only (``evaluate_series`` caches them per bag).
+    """
+    latency = {}
+    poses = contents.by_topic(POSE_MEASURED)
+    odoms = contents.by_topic(ODOM)
+    if poses:
+        pose_rx = np.array([m.t_ns * 1e-9 for m in poses])
+        pose_stamp = np.array([_stamp(m.decode()) for m in poses])
+        lat = pose_rx - pose_stamp
+        latency['capture_to_pose_measured_mean'] = float(lat.mean() * 1e3)
+        latency['capture_to_pose_measured_p95'] = float(np.percentile(lat, 95) * 1e3)
+        if odoms:
+            # age of the newest capture an odometry message can contain when it arrives:
+            # its receipt minus the newest set epoch whose pose had arrived before it
+            order = np.argsort(pose_rx, kind='stable')
+            newest = np.maximum.accumulate(pose_stamp[order])
+            odom_rx = np.array([m.t_ns * 1e-9 for m in odoms])
+            k = np.searchsorted(pose_rx[order], odom_rx, side='right') - 1
+            age = odom_rx[k >= 0] - newest[k[k >= 0]]
+            if age.size:
+                latency['capture_to_odom_mean'] = float(age.mean() * 1e3)
+                latency['capture_to_odom_p95'] = float(np.percentile(age, 95) * 1e3)
+    if odoms:
+        lat = np.array([m.t_ns * 1e-9 - _stamp(m.decode()) for m in odoms[::10]])
+        latency['odom_stamp_to_receipt_mean'] = float(lat.mean() * 1e3)
+    return latency
+
+
 def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: np.ndarray,
                     *, settle_s: float = SETTLE_S, label: str = ''
                     ) -> tuple[RunReport, Series, Series, list]:
@@ -164,29 +194,7 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
         seeing = sum(1 for cam in site.cameras if cam.camera_id in ids
                      and cam.sees(pts).all())
         covered.append(seeing >= 2)
-    latency = {}
-    poses = contents.by_topic(POSE_MEASURED)
-    odoms = contents.by_topic(ODOM)
-    if poses:
-        pose_rx = np.array([m.t_ns * 1e-9 for m in poses])
-        pose_stamp = np.array([_stamp(m.decode()) for m in poses])
-        lat = pose_rx - pose_stamp
-        latency['capture_to_pose_measured_mean'] = float(lat.mean() * 1e3)
-        latency['capture_to_pose_measured_p95'] = float(np.percentile(lat, 95) * 1e3)
-        if odoms:
-            # age of the newest capture an odometry message can contain when it arrives:
-            # its receipt minus the newest set epoch whose pose had arrived before it
-            order = np.argsort(pose_rx, kind='stable')
-            newest = np.maximum.accumulate(pose_stamp[order])
-            odom_rx = np.array([m.t_ns * 1e-9 for m in odoms])
-            k = np.searchsorted(pose_rx[order], odom_rx, side='right') - 1
-            age = odom_rx[k >= 0] - newest[k[k >= 0]]
-            if age.size:
-                latency['capture_to_odom_mean'] = float(age.mean() * 1e3)
-                latency['capture_to_odom_p95'] = float(np.percentile(age, 95) * 1e3)
-    if odoms:
-        lat = np.array([m.t_ns * 1e-9 - _stamp(m.decode()) for m in odoms[::10]])
-        latency['odom_stamp_to_receipt_mean'] = float(lat.mean() * 1e3)
+    latency = contents.derived('latency', lambda: latencies(contents))
     counts = {topic: len(contents.by_topic(topic)) for topic in sorted(contents.topics)}
     report = RunReport(
         bag=str(contents.path), truncated=contents.truncated, problem=contents.problem,

@@ -24,14 +24,18 @@ import math
 import sys
 
 import numpy as np
-from scipy.stats import chi2
 
 from ekf_tracker.filter import EkfConfig, WinderEkf
+from ekf_tracker.model import OMEGA, THETA, VEL
+from lsvls_bringup.evaluation import chi2_interval, nees
+from lsvls_bringup.offline import estimate_frame, pipeline_counters
 from lsvls_core.markers import wrap_angle
 from lsvls_core.rig import Site
 
 #: Host-time step of the event loop, s (frames are pushed in arrival order within a step).
 STEP_S = 0.002
+#: Indices of x, y and theta in the EKF state.
+XY_THETA = [0, 1, THETA]
 
 
 @dataclass
@@ -57,13 +61,11 @@ class PipelineRun:
         """(N, 3) estimate - truth of x, y (m) and theta (rad, wrapped)."""
         return np.column_stack([self.state[:, 0] - self.truth[:, 0],
                                 self.state[:, 1] - self.truth[:, 1],
-                                wrap_angle(self.state[:, 3] - self.truth[:, 3])])
+                                wrap_angle(self.state[:, THETA] - self.truth[:, 3])])
 
     def nees_xyt(self) -> np.ndarray:
         """(N,) NEES over x, y, theta of the filter's own covariance (3 dof)."""
-        err = self.errors_xyt()
-        return np.einsum('ni,ni->n', err,
-                         np.linalg.solve(self.covariance_xyt, err[..., None])[..., 0])
+        return nees(self.errors_xyt(), self.covariance_xyt)
 
 
 def run_simulated_pipeline(site: Site, config: EkfConfig, *, duration_s: float, seed: int,
@@ -99,24 +101,16 @@ def run_simulated_pipeline(site: Site, config: EkfConfig, *, duration_s: float, 
         frames = [f for cam in cameras.values() for f in cam.frames_until(now)]
         frames.sort(key=lambda f: f.arrival_time)
         for frame in frames:
-            for frame_set in sync.push(frame.camera_id, frame.stamp, frame.blobs,
-                                       receive_time=frame.arrival_time):
-                result = tri.solve(frame_set)
-                if result is None:
-                    continue
-                outcome = ekf.update_markers(result.stamp, result.markers,
-                                             result.marker_covariances)
-                if not ekf.initialised or result.stamp < burn_in_s:
+            for result, outcome in estimate_frame(sync, tri, ekf, frame.camera_id, frame.stamp,
+                                                  frame.blobs, frame.arrival_time):
+                if result is None or not ekf.initialised or result.stamp < burn_in_s:
                     continue
                 if outcome == 'applied':
                     nis.append(ekf.last_nis)
                 if outcome in ('applied', 'replayed'):
-                    p = ekf.covariance
                     rows.append((result.stamp, route.state_at(result.stamp), ekf.state,
-                                 p[np.ix_([0, 1, 3], [0, 1, 3])]))
-    counters = {**{f'sync_{k}': v for k, v in sync.counters.items()},
-                **{f'tri_{k}': v for k, v in tri.counters.items()},
-                **{f'ekf_{k}': v for k, v in ekf.counters.items()}}
+                                 ekf.covariance[np.ix_(XY_THETA, XY_THETA)]))
+    counters = pipeline_counters(sync, tri, ekf)
     if not rows:
         raise RuntimeError(f'simulated pipeline: no estimate after {burn_in_s} s ({counters})')
     return PipelineRun(t=np.array([r[0] for r in rows]), truth=np.array([r[1] for r in rows]),
@@ -125,41 +119,34 @@ def run_simulated_pipeline(site: Site, config: EkfConfig, *, duration_s: float, 
                        counters=counters)
 
 
-def chi2_bounds(dof: int, runs: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Two-sided bounds of the mean over ``runs`` runs of a time-averaged chi-square(dof)
-    statistic: those of chi2(dof * runs) / runs, exact for one sample per run and
-    conservative (wider than needed) for time averages.
-    """
-    tail = 0.5 * (1.0 - confidence)
-    lo, hi = chi2.ppf([tail, 1.0 - tail], dof * runs) / runs
-    return float(lo), float(hi)
-
-
 def consistency(site: Site, config: EkfConfig, *, runs: int, duration_s: float,
                 burn_in_s: float = 5.0, first_seed: int = 1) -> dict[str, float]:
     """Mean over ``runs`` of the time-averaged NEES (x, y, theta) and NIS (markers), their
     95 % bounds, and the RMS errors over all runs.
     """
-    nees, nis, errs, vel, omega, resets = [], [], [], [], [], 0
+    nees_runs, nis, errs, vel, omega, resets = [], [], [], [], [], 0
     for seed in range(first_seed, first_seed + runs):
         run = run_simulated_pipeline(site, config, duration_s=duration_s, seed=seed,
                                      burn_in_s=burn_in_s)
-        nees.append(float(run.nees_xyt().mean()))
+        nees_runs.append(float(run.nees_xyt().mean()))
         nis.append(float(run.nis.mean()))
         errs.append(run.errors_xyt())
-        vel.append(run.state[:, 4:6] - run.truth[:, 4:6])
-        omega.append(run.state[:, 7] - run.truth[:, 6])
+        vel.append(run.state[:, VEL][:, :2] - run.truth[:, 4:6])
+        omega.append(run.state[:, OMEGA] - run.truth[:, 6])
         resets += sum(v for k, v in run.counters.items() if k.startswith('ekf_reset'))
     e, v, w = np.concatenate(errs), np.concatenate(vel), np.concatenate(omega)
-    nees_lo, nees_hi = chi2_bounds(3, runs)
-    nis_lo, nis_hi = chi2_bounds(9, runs)
-    return {'nees': float(np.mean(nees)), 'nees_lo': nees_lo, 'nees_hi': nees_hi,
+    # 95 % bounds of the mean over runs: exact for one sample per run, conservative (wider
+    # than needed) for the time averages
+    nees_lo, nees_hi = chi2_interval(3, runs)
+    nis_lo, nis_hi = chi2_interval(9, runs)
+    return {'nees': float(np.mean(nees_runs)), 'nees_lo': nees_lo, 'nees_hi': nees_hi,
             'nis': float(np.mean(nis)), 'nis_lo': nis_lo, 'nis_hi': nis_hi,
             'rms_xy_m': float(np.sqrt((e[:, :2] ** 2).sum(axis=1).mean())),
             'rms_theta_rad': float(np.sqrt((e[:, 2] ** 2).mean())),
             'rms_v_mps': float(np.sqrt((v ** 2).sum(axis=1).mean())),
             'rms_w_radps': float(np.sqrt((w ** 2).mean())), 'resets': resets,
-            'nees_runs_min': float(np.min(nees)), 'nees_runs_max': float(np.max(nees))}
+            'nees_runs_min': float(np.min(nees_runs)),
+            'nees_runs_max': float(np.max(nees_runs))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -180,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     out = consistency(site, config, runs=args.runs, duration_s=args.duration,
                       burn_in_s=args.burn_in)
     print(f'{args.preset} preset, {args.runs} runs x {args.duration:.0f} s '
-          f'(burn-in {args.burn_in:.0f} s), EKF states {WinderEkf(config).dim}:')
+          f'(burn-in {args.burn_in:.0f} s), EKF states {config.state_dim}:')
     print(f'  NEES (x, y, theta) {out["nees"]:.2f} [95 % {out["nees_lo"]:.2f}, '
           f'{out["nees_hi"]:.2f}], runs {out["nees_runs_min"]:.2f}-{out["nees_runs_max"]:.2f}')
     print(f'  NIS (markers, 9) {out["nis"]:.2f} [95 % {out["nis_lo"]:.2f}, {out["nis_hi"]:.2f}]')
