@@ -317,7 +317,7 @@ def _run_with_a_lagging_estimate(site, confirm_camera):
 def test_a_camera_is_not_failed_on_an_estimate_no_camera_confirms(site):
     sched = _run_with_a_lagging_estimate(site, confirm_camera=None)
     assert sched.failed() == [] and sched.stats.failures == 0
-    assert sched.stats.unconfirmed_failures > 0
+    assert sched.stats.unconfirmed_failure_checks > 0
 
 
 def test_a_camera_is_failed_when_another_confirms_the_estimate(site):

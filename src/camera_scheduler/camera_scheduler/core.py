@@ -31,13 +31,13 @@ Policies (``SchedulerConfig.policy``) only differ in the visibility oracle:
 
 Shared rules, in order, at every ``step``:
 
-1. failure: an enabled camera that has had its wake-up horizon and is predicted
-   to see the markers (inflated clearance >= ``wake_margin_px``, footprint
-   model for both policies) but delivers no good frame for ``fail_frames``
-   frame periods -- when it delivers frames, only while another camera's frames
-   confirm the estimate (else the estimate is as likely wrong as the camera:
-   ``unconfirmed_failures`` counts these) -- or that delivers no frame at all within
-   max(``wake_timeout_s``, horizon) of its wake command, is marked FAILED and
+1. failure: an enabled camera that has had its wake-up horizon and surely sees
+   the markers (must clearance >= ``fail_margin_px``, footprint model for both
+   policies) but delivers no good frame for ``fail_frames`` frame periods -- when
+   it delivers frames, only while another camera's frames confirm the estimate
+   (else the estimate is as likely wrong as the camera:
+   ``unconfirmed_failure_checks`` counts these) -- or that delivers no frame at all
+   within max(``wake_timeout_s``, horizon) of its wake command, is marked FAILED and
    switched off; after ``retry_after_s`` it is ASLEEP again and may be woken.
 2. no fix yet, estimate older than ``odom_timeout_s`` or position sigma above
    ``lost_sigma_m``: every camera that has not failed is woken (initialisation).
@@ -181,7 +181,7 @@ class SchedulerStats:
     activations: int = 0
     deactivations: int = 0
     failures: int = 0
-    unconfirmed_failures: int = 0   # failure checks skipped: no camera confirmed the estimate
+    unconfirmed_failure_checks: int = 0   # per camera and step: no camera confirmed the estimate
     retries: int = 0
     replacements: int = 0
     frames: int = 0
@@ -440,9 +440,7 @@ class CameraScheduler:
         """True when another enabled camera's frames match the estimate now (a good frame
         within ``good_frame_timeout_s``): then a camera whose frames do not is to blame.
         """
-        timeout = self.config.good_frame_timeout_s
-        return any(c.enabled and t - c.last_good_t <= timeout
-                   for cid, c in self._cams.items() if cid != camera_id)
+        return any(self.delivering(cid, t) for cid in self.camera_ids if cid != camera_id)
 
     def _switch(self, cam: _Cam, on: bool, t: float) -> None:
         if on == cam.enabled:
@@ -500,7 +498,7 @@ class CameraScheduler:
                     # do either: the estimate is as likely wrong as the camera (a stalled
                     # estimator extrapolating); it is not blamed. The EKF times out, the
                     # scheduler goes 'lost' and wakes every camera.
-                    self.stats.unconfirmed_failures += 1
+                    self.stats.unconfirmed_failure_checks += 1
                     continue
                 self._switch(cam, False, t)
                 cam.failed_until = t + cfg.retry_after_s

@@ -176,9 +176,6 @@ class CameraSchedulerNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _warn(self, key: str, text: str, period_s: float = 5.0) -> None:
-        self._warnings.warn(key, text, period_s)
-
     # ------------------------------------------------------------ callbacks
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -187,8 +184,8 @@ class CameraSchedulerNode(Node):
             est = None
         if est is None or not self.core.update_estimate(est):
             self.diag.count('odom_rejected')
-            self._warn('odom', f'{self.p["odom_topic"]}: malformed or non-finite odometry '
-                               'dropped')
+            self._warnings.warn('odom', f'{self.p["odom_topic"]}: malformed or non-finite '
+                                'odometry dropped')
 
     def _on_blobs(self, camera_id: int, msg: PolygonStamped) -> None:
         stamp, _, blobs = polygon_to_blobs(msg)
@@ -196,8 +193,8 @@ class CameraSchedulerNode(Node):
         self.core.on_frame(camera_id, stamp, blobs, arrival_t=self._now())
         if self.core.stats.rejected_inputs != rejected:
             self.diag.count('frames_rejected')
-            self._warn(f'blobs{camera_id}', f'camera_{camera_id:02d}/blobs: non-finite frame '
-                                            'dropped')
+            self._warnings.warn(f'blobs{camera_id}',
+                                f'camera_{camera_id:02d}/blobs: non-finite frame dropped')
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         key = self.p['wake_up_diagnostic_key']
@@ -214,7 +211,7 @@ class CameraSchedulerNode(Node):
                     value = math.nan
                 if not self.core.set_wake_up_time(cid, value):
                     self.diag.count('wake_up_time_rejected')
-                    self._warn('wake', f'{status.hardware_id}: bad {key} {kv.value!r}')
+                    self._warnings.warn('wake', f'{status.hardware_id}: bad {key} {kv.value!r}')
 
     def _tick(self) -> None:
         now = self._now()
@@ -252,7 +249,7 @@ class CameraSchedulerNode(Node):
         d.set_value('switches', self._switches)
         d.set_value('failed_cameras', ','.join(str(c) for c in failed))
         d.set_value('failures', st.failures)
-        d.set_value('unconfirmed_failures', st.unconfirmed_failures)
+        d.set_value('unconfirmed_failure_checks', st.unconfirmed_failure_checks)
         d.set_value('replacements', st.replacements)
         d.set_value('retries', st.retries)
         d.set_value('frames', st.frames)

@@ -129,7 +129,6 @@ def read_cloud(msg: PointCloud2, required: tuple[str, ...],
     return out
 
 
-
 # ---------------------------------------------------------------- /winder/markers (the contract)
 #: Fields of /winder/markers, one point per marker in the order p1, p2, p3.
 MARKER_FIELDS = ('x', 'y', 'z', 'cov_xx', 'cov_xy', 'cov_xz', 'cov_yy', 'cov_yz', 'cov_zz',
@@ -159,7 +158,6 @@ def cloud_to_markers(msg: PointCloud2) -> tuple[float, np.ndarray, np.ndarray, n
         cov[:, a, b] = cov[:, b, a] = cols[name]
     counts = cols.get('camera_count', np.zeros(3))
     return stamp_to_seconds(msg.header.stamp), markers, cov, counts.astype(int)
-
 
 
 # ---------------------------------------------------------------- poses
@@ -198,9 +196,9 @@ def pose_from_pose_with_covariance(msg: PoseWithCovarianceStamped
     """PoseWithCovarianceStamped -> (stamp s, (4,) x, y, z, yaw, (4, 4) covariance)."""
     p = msg.pose.pose.position
     pose = np.array([p.x, p.y, p.z, quaternion_to_yaw(msg.pose.pose.orientation)])
-    cov6 = np.array(msg.pose.covariance, dtype=float).reshape(6, 6)
     idx = POSE_COVARIANCE_INDEX
-    return stamp_to_seconds(msg.header.stamp), pose, cov6[np.ix_(idx, idx)]
+    return (stamp_to_seconds(msg.header.stamp), pose,
+            pose_covariance_6x6(msg)[np.ix_(idx, idx)])
 
 
 # ---------------------------------------------------------------- odometry
@@ -246,6 +244,6 @@ def state_from_odometry(msg: Odometry) -> dict[str, float]:
             'yaw_rate': msg.twist.twist.angular.z, 'v_forward': bx}
 
 
-def pose_covariance_6x6(msg: Odometry) -> np.ndarray:
-    """The pose covariance of an Odometry as a (6, 6) array."""
+def pose_covariance_6x6(msg: Odometry | PoseWithCovarianceStamped) -> np.ndarray:
+    """The pose covariance of an Odometry (or PoseWithCovarianceStamped) as a (6, 6) array."""
     return np.array(msg.pose.covariance, dtype=float).reshape(6, 6)

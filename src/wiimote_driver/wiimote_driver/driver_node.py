@@ -229,15 +229,12 @@ class WiimoteDriverNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _warn(self, key: str, text: str, period_s: float = 5.0) -> None:
-        self._warnings.warn(key, text, period_s)
-
     # ------------------------------------------------------------ callbacks
     def _on_truth(self, msg: Odometry) -> None:
         s = state_from_odometry(msg)
         if not self.truth_buffer.add(s['t'], s['x'], s['y'], s['z'], s['yaw']):
             self.diag.count('truth_rejected')
-            self._warn('truth', f'{GROUND_TRUTH_TOPIC}: non-finite pose dropped')
+            self._warnings.warn('truth', f'{GROUND_TRUTH_TOPIC}: non-finite pose dropped')
 
     def _on_enable(self, msg: Bool) -> None:
         now = self._now()
@@ -263,7 +260,7 @@ class WiimoteDriverNode(Node):
     def _publish(self, frame: Frame) -> None:
         if not (math.isfinite(frame.stamp) and np.isfinite(frame.blobs).all()):
             self.diag.count('nonfinite_frames')
-            self._warn('nonfinite', f'{self.camera.name}: non-finite frame dropped')
+            self._warnings.warn('nonfinite', f'{self.camera.name}: non-finite frame dropped')
             return
         self.blobs_pub.publish(blobs_to_polygon(frame.stamp, self.camera.optical_frame,
                                                 frame.blobs))
@@ -295,7 +292,7 @@ class WiimoteDriverNode(Node):
             self.diag.set_value('blobs_clipped', st.blobs_clipped)
             self.diag.set_value('blobs_capped', st.blobs_capped)
             self.diag.set_value('frames_without_truth', st.no_truth)
-            self.diag.set_value('frames_waiting_for_truth', st.truth_waits)
+            self.diag.set_value('truth_waits', st.truth_waits)
             self.diag.set_value('clock_phase_s', backend.phase_s)
             self.diag.set_value('clock_drift_ppm', backend.drift_ppm)
             self.diag.set_value('clock_offset_s', backend.clock_offset_s)

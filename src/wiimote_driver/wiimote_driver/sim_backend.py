@@ -177,7 +177,7 @@ class SimStats:
     dropped: int = 0
     asleep_skipped: int = 0
     no_truth: int = 0
-    truth_waits: int = 0
+    truth_waits: int = 0   # frames_until calls that stopped at a capture the truth did not cover
     blobs_clipped: int = 0
     blobs_capped: int = 0
     blobs_missed: int = 0
@@ -351,7 +351,9 @@ class SimulatedWiimote:
     Parameters
     ----------
     camera : the camera model (pose, intrinsics, id)
-    truth : TruthProvider, t -> (3, 3) world markers or None
+    truth : TruthProvider, t -> (3, 3) world markers or None; if it also has
+        ``covers(t) -> bool`` (``TruthBuffer``), captures it does not cover yet wait for it
+        (``SimParams.max_truth_wait_s``)
     params : SimParams
     seed : base seed; the camera's streams are seeded with (seed, camera_id, ...)
     t0 : s, start of the camera's clock (frame 0 is captured at t0 + phase)
@@ -363,6 +365,8 @@ class SimulatedWiimote:
                  enabled: bool = True) -> None:
         self.camera = camera
         self.truth = truth
+        # a truth that arrives over time (TruthBuffer) says whether it covers a capture
+        self._truth_covers = getattr(truth, 'covers', None)
         self.params = params if params is not None else SimParams()
         self.seed = int(seed)
         self.t0 = float(t0)
@@ -428,7 +432,7 @@ class SimulatedWiimote:
     def _rng(self, k: int) -> np.random.Generator:
         return np.random.default_rng([self.seed, self.camera.camera_id, k])
 
-    def _make_frame(self, k: int, capture: float, markers: np.ndarray | None) -> Frame | None:
+    def _make_frame(self, k: int, capture: float) -> Frame | None:
         p = self.params
         rng = self._rng(k)
         dropped = rng.random() < p.dropout_prob
@@ -437,6 +441,7 @@ class SimulatedWiimote:
         if dropped:
             self.stats.dropped += 1
             return None
+        markers = self.truth(capture)
         if markers is None:
             self.stats.no_truth += 1
         blobs = render_blobs(self.camera, markers, p, rng, self.stats)
@@ -473,13 +478,12 @@ class SimulatedWiimote:
                 self.stats.asleep_skipped += 1
                 self._next_k = max(self._next_k, self.first_index_at_or_after(t_now))
                 continue
-            covers = getattr(self.truth, 'covers', None)
-            if (covers is not None and not covers(capture)
+            if (self._truth_covers is not None and not self._truth_covers(capture)
                     and t_now - capture < self.params.max_truth_wait_s):
                 self._next_k = k   # the truth of this capture is late: render it next call
                 self.stats.truth_waits += 1
                 break
-            frame = self._make_frame(k, capture, self.truth(capture))
+            frame = self._make_frame(k, capture)
             if frame is None:
                 continue
             if frame.arrival_time <= t_now and not self._pending:

@@ -35,6 +35,8 @@ from winder_controller.watchdog import OdometryWatchdog
 
 NODE_NAME = 'winder_controller'
 
+_G, _L = ControlGains(), CommandLimits()   # the defaults live in the core's dataclasses
+
 SPECS = (
     ParamSpec('rig_file', '', "site file with the route; '' = params/rig.yaml", read_only=True),
     ParamSpec('route_radius', 0.0, "route radius override (0 = the rig file's)", 'm', 0.0,
@@ -43,26 +45,26 @@ SPECS = (
               'default)', 's', 0.0, 100000.0, read_only=True),
     ParamSpec('control_rate', 50.0, 'cmd_vel and control_signals rate', 'Hz', 50.0, 100.0,
               read_only=True),
-    ParamSpec('field_gain', 0.7, 'k: desired approach angle atan(k e / R)', '-', 0.01, 100.0,
-              read_only=True),
-    ParamSpec('heading_gain', 1.0, 'k_theta: heading-error feedback', '1/s', 0.01, 100.0,
-              read_only=True),
-    ParamSpec('max_speed', 1.0, 'speed limit of the command', 'm/s', 0.01, 20.0,
+    ParamSpec('field_gain', _G.field_gain, 'k: desired approach angle atan(k e / R)', '-',
+              0.01, 100.0, read_only=True),
+    ParamSpec('heading_gain', _G.heading_gain, 'k_theta: heading-error feedback', '1/s', 0.01,
+              100.0, read_only=True),
+    ParamSpec('max_speed', _L.max_speed, 'speed limit of the command', 'm/s', 0.01, 20.0,
               read_only=True),
     ParamSpec('approach_speed', 0.0, 'speed while driving onto the route (0 = route speed)',
               'm/s', 0.0, 20.0, read_only=True),
-    # 0.25 m/s^2 and 0.5 rad/s^2: gentle enough for the EKF's constant-jerk model to follow
-    # the start and the steering corrections (measured in the full graph, README).
-    ParamSpec('max_acceleration', 0.25, 'acceleration limit of the command', 'm/s^2', 0.01,
-              100.0, read_only=True),
-    ParamSpec('max_yaw_rate', 1.0, 'yaw-rate limit of the command', 'rad/s', 0.01, 20.0,
-              read_only=True),
-    ParamSpec('max_yaw_acceleration', 0.5, 'yaw-acceleration limit of the command',
-              'rad/s^2', 0.01, 1000.0, read_only=True),
-    ParamSpec('wheelbase', 0.5, 'bicycle-model wheelbase for the steering angle', 'm', 0.01,
+    # max_acceleration 0.25 m/s^2 and max_yaw_acceleration 0.5 rad/s^2: gentle enough for the
+    # EKF's constant-jerk model to follow the start and the steering corrections (README).
+    ParamSpec('max_acceleration', _L.max_acceleration, 'acceleration limit of the command',
+              'm/s^2', 0.01, 100.0, read_only=True),
+    ParamSpec('max_yaw_rate', _L.max_yaw_rate, 'yaw-rate limit of the command', 'rad/s', 0.01,
               20.0, read_only=True),
-    ParamSpec('max_steering_angle', 0.6, 'steering-angle limit (|w| <= |v| tan(d)/L)', 'rad',
-              0.01, 1.5, read_only=True),
+    ParamSpec('max_yaw_acceleration', _L.max_yaw_acceleration, 'yaw-acceleration limit of the '
+              'command', 'rad/s^2', 0.01, 1000.0, read_only=True),
+    ParamSpec('wheelbase', _L.wheelbase, 'bicycle-model wheelbase for the steering angle', 'm',
+              0.01, 20.0, read_only=True),
+    ParamSpec('max_steering_angle', _L.max_steering_angle, 'steering-angle limit (|w| <= |v| '
+              'tan(d)/L)', 'rad', 0.01, 1.5, read_only=True),
     ParamSpec('follow_tolerance', 0.02, 'cross-track error below which the mode is FOLLOW',
               'm', 0.0001, 10.0, read_only=True),
     ParamSpec('odom_timeout', 0.2, 'odometry older than this stops the winder', 's', 0.005,
