@@ -511,7 +511,7 @@ class WinderEkf:
             return self._count(self._replay(meas))
         if meas.t - self._last_accept_t > cfg.max_gap_s:
             return self._count(self._restart(meas, 'reset_gap'))
-        outcome = self._step(meas, record=True)
+        outcome = self._step(meas)
         if outcome == 'gated' and self._consecutive_gated >= cfg.max_consecutive_gated:
             run = [m for m in self._gated_run if 0.0 <= meas.t - m.t <= cfg.init_max_interval_s]
             self._reset_state()
@@ -605,9 +605,11 @@ class WinderEkf:
                 self._p = f @ self._p @ f.T + q
         self._t = t
 
-    def _step(self, meas: _Measurement, *, record: bool, count_stats: bool = True) -> str:
-        """Predict to the measurement stamp, gate and update. Returns applied / gated."""
-        before = self._snapshot() if record else None
+    def _step(self, meas: _Measurement, *, count_stats: bool = True) -> str:
+        """Predict to the measurement stamp, gate and update, recording the step in the
+        history (for replays) and the gated run. Returns applied / gated.
+        """
+        before = self._snapshot()
         self._predict(meas.t)
         x, p = self._x, self._p
         biased = self._biased
@@ -629,14 +631,12 @@ class WinderEkf:
         except np.linalg.LinAlgError:
             sol = None
         nis = float(y @ sol[:, 0]) if sol is not None else math.inf
-        if record:
-            self._history.append((meas, before))
-            self._trim_history(meas.t)
+        self._history.append((meas, before))
+        self._trim_history(meas.t)
         if not nis <= self._gates[meas.kind]:
             self._consecutive_gated += 1
-            if record:
-                self._gated_run.append(meas)
-                del self._gated_run[:-self.config.max_consecutive_gated]
+            self._gated_run.append(meas)
+            del self._gated_run[:-self.config.max_consecutive_gated]
             return 'gated'
         if self._kf is not None:
             kf = self._kf
@@ -666,8 +666,7 @@ class WinderEkf:
             new_p = i_kh @ p @ i_kh.T + k @ meas.r @ k.T
         self._p = 0.5 * (new_p + new_p.T)
         self._consecutive_gated = 0
-        if record:
-            self._gated_run = []
+        self._gated_run = []
         self._last_accept_t = meas.t
         if count_stats:
             self.last_nis = nis
@@ -690,7 +689,7 @@ class WinderEkf:
             return 'late'
         self._restore(entries[k][1])
         self._history = deque(entries[:k])
-        outcome = self._step(late, record=True)
+        outcome = self._step(late)
         for meas, _ in entries[k:]:
-            self._step(meas, record=True, count_stats=False)
+            self._step(meas, count_stats=False)
         return 'replayed' if outcome == 'applied' else 'gated'
