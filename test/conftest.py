@@ -22,3 +22,13 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
 os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
 os.environ['LSVLS_PARAMS_DIR'] = str(ROOT / 'params')
+
+# Property tests are deterministic: every run draws the same examples (a seed derived from
+# the test), so a test's outcome does not depend on the machine or on earlier runs.
+# Counterexamples found are kept as explicit @example cases next to their tests.
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile('lsvls', derandomize=True, database=None, print_blob=True)
+# LSVLS_HYPOTHESIS_PROFILE=explore: fresh random examples (1000 where a test sets no count)
+settings.register_profile('explore', derandomize=False, max_examples=1000, print_blob=True)
+settings.load_profile(os.environ.get('LSVLS_HYPOTHESIS_PROFILE', 'lsvls'))
