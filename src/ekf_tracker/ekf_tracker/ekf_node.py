@@ -170,6 +170,7 @@ class EkfNode(Node):
         except MessageError as exc:
             self._reject('malformed', f'markers: {exc}')
             return
+        self.diag.lag(self.get_clock().now().nanoseconds * 1e-9 - t)
         self._handle(self.ekf.update_markers(t, markers, covs), t)
 
     def _on_pose(self, msg: PoseWithCovarianceStamped) -> None:
@@ -177,6 +178,7 @@ class EkfNode(Node):
             self._reject('wrong_frame', f'pose in frame {msg.header.frame_id!r}')
             return
         t, pose, cov = pose_from_msg(msg)
+        self.diag.lag(self.get_clock().now().nanoseconds * 1e-9 - t)
         self._handle(self.ekf.update_pose(t, pose, cov), t)
 
     def _reject(self, key: str, text: str) -> None:

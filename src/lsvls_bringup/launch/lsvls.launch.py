@@ -119,5 +119,5 @@ def generate_launch_description():
         Node(package='lsvls_bringup', executable='visualization', name='lsvls_visualization', namespace='',
              parameters=[_parameters([], ['/**', '/**/lsvls_visualization', '/lsvls_visualization', 'lsvls_visualization']),
                          {}],
-             remappings=[], output='screen'),
+             remappings=[], prefix='nice -n 10', output='screen'),
     ])

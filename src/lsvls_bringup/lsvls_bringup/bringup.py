@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import json
+import math
 import os
 from pathlib import Path
 import signal
@@ -57,6 +58,45 @@ def parse_params_overrides(items: list[str]) -> dict[str, tuple[str, ...]]:
     return out
 
 
+def process_cpu_seconds(pid: int) -> float | None:
+    """User + system CPU seconds of process ``pid`` (Linux /proc), None if unreadable."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rpartition(')')[2].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+class CpuWindow:
+    """CPU use of the graph's processes between ``start()`` and ``report()``."""
+
+    def __init__(self, graph: ProcessGraph) -> None:
+        self.graph = graph
+        self.start()
+
+    def start(self) -> None:
+        """Begin a window now."""
+        self._t0 = time.monotonic()
+        self._cpu0 = self.graph.cpu_seconds()
+
+    def percent(self) -> tuple[float, dict[str, float]]:
+        """(window s, {process: % of one core since start()}), highest first."""
+        span = max(time.monotonic() - self._t0, 1e-6)
+        now = self.graph.cpu_seconds()
+        use = {name: 100.0 * (cpu - self._cpu0.get(name, 0.0)) / span
+               for name, cpu in now.items()}
+        return span, dict(sorted(use.items(), key=lambda kv: -kv[1]))
+
+    def report(self) -> str:
+        """One line: total and per-process CPU of the window, the load average."""
+        span, use = self.percent()
+        load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else math.nan
+        parts = ', '.join(f'{name.removeprefix("container_")} {pct:.0f} %'
+                          for name, pct in use.items())
+        return (f'CPU over {span:.0f} s: {sum(use.values()):.0f} % of one core in all '
+                f'({os.cpu_count()} cores, load average {load:.2f}): {parts}')
+
+
 class ProcessGraph:
     """The graph as one process per node."""
 
@@ -85,9 +125,15 @@ class ProcessGraph:
 
     def _launch(self, name: str, specs: list[NodeSpec], command: list[str]) -> None:
         log_path = self.log_dir / f'{name.strip("/").replace("/", "_")}.log'
+        nice = min(spec.nice for spec in specs)
         with log_path.open('w') as log:
             proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
                                     env=self.env, start_new_session=True)
+        if nice > 0:
+            try:
+                os.setpriority(os.PRIO_PROCESS, proc.pid, nice)
+            except OSError:  # the process already ended: failed() reports it
+                pass
         self.running.append(RunningNode(name, specs, proc, log_path))
 
     def start(self) -> None:
@@ -134,6 +180,15 @@ class ProcessGraph:
             while time.monotonic() < deadline and any(r.process.poll() is None for r in alive):
                 time.sleep(0.05)
         return {r.name: r.process.wait() for r in self.running}
+
+    def cpu_seconds(self) -> dict[str, float]:
+        """{process name: CPU seconds (user + system) used so far} of the live processes."""
+        out = {}
+        for r in self.running:
+            cpu = process_cpu_seconds(r.process.pid)
+            if cpu is not None:
+                out[r.name] = cpu
+        return out
 
     def tail(self, node: RunningNode, lines: int = 15) -> str:
         """Last lines of a node's log."""

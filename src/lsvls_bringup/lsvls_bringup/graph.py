@@ -31,7 +31,10 @@ class NodeSpec:
     name, ``/**`` or ``/**/<name>``. ``node_class`` is ``module:Class`` for running
     the node inside a container process; ``group`` names the container it runs in;
     ``shared_poll`` marks a node a container polls from one shared timer (the
-    simulated drivers, ``own_poll_timer=False``).
+    simulated drivers, ``own_poll_timer=False``). ``nice`` (0..19) lowers the CPU
+    priority of the node's process: the nodes that may fall behind without harm (bag
+    recorder, visualisation) yield the CPU to the estimator; a container runs at the
+    lowest ``nice`` of its nodes.
     """
 
     name: str
@@ -45,6 +48,7 @@ class NodeSpec:
     node_class: str = ''
     group: str = 'main'
     shared_poll: bool = False
+    nice: int = 0
 
     @property
     def fqn(self) -> str:
@@ -124,6 +128,10 @@ def format_parameter(value: Any) -> str:
 #: every driver consumes it, and 100 Hz halves that load on a 2-core machine.
 SIM_RATE_HZ = 100.0
 
+#: CPU priority (``nice``) of the nodes that yield first under load: they run together in
+#: the ``background`` container of the groups mode.
+BACKGROUND_NICE = 10
+
 #: Topics the main job does not record: derivable from recorded ones, and each recorded
 #: message costs the recorder a callback.
 NOT_RECORDED = ('/rosout', '/parameter_events', '/winder/markers_true',
@@ -195,7 +203,7 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
         NodeSpec('lsvls_visualization', 'lsvls_bringup', 'visualization',
                  'lsvls_bringup.visualization_node', parameters=dict(common),
                  node_class='lsvls_bringup.visualization_node:VisualizationNode',
-                 group='plant'),
+                 group='background', nice=BACKGROUND_NICE),
     ]
     return nodes
 
@@ -244,7 +252,8 @@ def emit_launch(nodes: list[NodeSpec]) -> str:
                    f'{sorted(spec.section_keys())!r}),\n'
                    f'                         {spec.parameters!r}],\n'
                    f'             remappings={sorted(spec.remaps.items())!r}, '
-                   f"output='screen'),\n")
+                   + (f"prefix='nice -n {spec.nice}', " if spec.nice else '')
+                   + "output='screen'),\n")
     out.append('    ])\n')
     return ''.join(out)
 

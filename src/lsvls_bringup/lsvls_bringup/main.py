@@ -18,8 +18,8 @@ import random
 import sys
 import time
 
-from lsvls_bringup.bringup import parse_params_overrides, ProcessGraph
-from lsvls_bringup.graph import build_graph, NodeSpec, NOT_RECORDED
+from lsvls_bringup.bringup import CpuWindow, parse_params_overrides, ProcessGraph
+from lsvls_bringup.graph import BACKGROUND_NICE, build_graph, NodeSpec, NOT_RECORDED
 from lsvls_core.config import ConfigError
 from lsvls_core.rig import load_site
 
@@ -77,14 +77,42 @@ class Progress:
         self.executor.add_node(self.node)
         self.odom = None
         self.odom_count = 0
+        self.odom_wall = -math.inf
         self.awake = ''
+        self.statuses: dict[str, object] = {}   # newest DiagnosticStatus per name
         self.node.create_subscription(Odometry, '/winder/odom', self._on_odom, RELIABLE_QOS)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                      50)
         self.node.create_subscription(DiagnosticArray, '/camera_scheduler/active',
                                       self._on_active, LATCHED_QOS)
 
     def _on_odom(self, msg) -> None:
         self.odom = msg
         self.odom_count += 1
+        self.odom_wall = time.monotonic()
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            self.statuses[status.name] = status
+
+    def diagnosis(self) -> list[str]:
+        """What the nodes' /diagnostics say is wrong: each status that is not OK, or whose
+        input lags, once per distinct message (the drivers' share one line).
+        """
+        groups: dict[tuple[str, str], list[str]] = {}
+        for name, status in sorted(self.statuses.items()):
+            values = {kv.key: kv.value for kv in status.values}
+            lag = values.get('lag_mean_ms')
+            if status.level == 0 and not (lag and float(lag) > 100.0):
+                continue
+            node, _, component = name.partition(': ')
+            text = status.message + (f' (input lag {float(lag):.0f} ms)' if lag else '')
+            groups.setdefault((component, text), []).append(node)
+        lines = []
+        for (component, text), nodes in groups.items():
+            who = nodes[0] if len(nodes) == 1 else f'{len(nodes)} nodes ({component})'
+            lines.append(f'  {who}: {text}')
+        return lines or ['  every node reporting on /diagnostics says OK']
 
     def _on_active(self, msg) -> None:
         for status in msg.status:
@@ -133,7 +161,9 @@ def run(args: argparse.Namespace) -> int:
                         scheduler_policy=args.policy)
     recorder = NodeSpec('bag_recorder', 'lsvls_bringup', 'recorder',
                         'lsvls_bringup.recorder_node',
-                        parameters={'bag_path': str(bag_path), 'exclude': list(NOT_RECORDED)})
+                        parameters={'bag_path': str(bag_path), 'exclude': list(NOT_RECORDED)},
+                        node_class='lsvls_bringup.recorder_node:BagRecorder',
+                        group='background', nice=BACKGROUND_NICE)
     try:
         graph = ProcessGraph([recorder] + nodes, params_dir=params_dir(),
                              log_dir=out / f'logs_{stamp}', overrides=overrides,
@@ -151,6 +181,7 @@ def run(args: argparse.Namespace) -> int:
           f'{os.environ["ROS_DOMAIN_ID"]}, logs in {graph.log_dir})', flush=True)
     graph.start()
     progress = Progress()
+    cpu = CpuWindow(graph)
     code = 0
     try:
         started = time.monotonic()
@@ -162,13 +193,15 @@ def run(args: argparse.Namespace) -> int:
                     print(f'lsvls: node {node.name} exited with code '
                           f'{node.process.returncode}:\n{graph.tail(node)}', file=sys.stderr)
                 if not dead:
-                    print(f'lsvls: no /winder/odom after {args.startup_timeout:.0f} s',
-                          file=sys.stderr)
+                    print(f'lsvls: no /winder/odom after {args.startup_timeout:.0f} s; what '
+                          f'the nodes report:\n' + '\n'.join(progress.diagnosis())
+                          + f'\n  {cpu.report()}', file=sys.stderr)
                 return 1
         duration = args.laps * site.route.lap_period + 1.0
         print(f'lsvls: odometry flowing after {time.monotonic() - started:.1f} s; running '
               f'{args.laps:g} laps ({duration:.1f} s)', flush=True)
         t_run = time.monotonic()
+        cpu.start()
         while (elapsed := time.monotonic() - t_run) < duration:
             progress.spin_for(0.5)
             if not args.quiet:
@@ -184,6 +217,10 @@ def run(args: argparse.Namespace) -> int:
                 code = 1
                 break
         print()
+        print(f'lsvls: {cpu.report()}')
+        if progress.odom_count and time.monotonic() - progress.odom_wall > 1.0:
+            print('lsvls: /winder/odom stopped before the end; what the nodes report:\n'
+                  + '\n'.join(progress.diagnosis()), file=sys.stderr)
     except KeyboardInterrupt:
         print('\nlsvls: interrupted; stopping the graph')
         code = 130

@@ -14,15 +14,24 @@ ERROR = DiagnosticStatus.ERROR
 STALE = DiagnosticStatus.STALE
 
 
+#: A node whose input waited longer than this on average over a diagnostics period is
+#: behind: its status says so (WARN) with its lag.
+BEHIND_LAG_S = 0.1
+
+
 class DiagnosticsReporter:
-    """Collects counters (``count``) and values (``set_value``) and publishes them.
+    """Collects counters (``count``), values (``set_value``) and the lag of the node's
+    input (``lag``), and publishes them.
 
     The status name is ``<node name>: <component>``; ``hardware_id`` names the
-    device (for example ``camera_03``).
+    device (for example ``camera_03``). ``lag(seconds)`` takes, per input handled,
+    how long it waited (node clock now minus the input's stamp): each publish reports
+    ``lag_mean_ms``, ``lag_max_ms`` and ``lagged_inputs`` of the period, and a mean lag
+    above ``behind_lag_s`` turns an OK status into WARN 'behind by ... ms'.
     """
 
     def __init__(self, node: Node, component: str, hardware_id: str = '',
-                 period_s: float = 1.0) -> None:
+                 period_s: float = 1.0, behind_lag_s: float = BEHIND_LAG_S) -> None:
         self._node = node
         self._name = f'{node.get_name()}: {component}'
         self._hardware_id = hardware_id
@@ -30,12 +39,30 @@ class DiagnosticsReporter:
         self.values: dict[str, str] = {}
         self.level = OK
         self.message = 'ok'
+        self.behind_lag_s = behind_lag_s
+        self._lag_sum = 0.0
+        self._lag_max = 0.0
+        self._lag_n = 0
+        self.lag_mean_s = math.nan   # of the last published period
         self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._timer = node.create_timer(period_s, self.publish)
 
     def count(self, key: str, amount: int = 1) -> None:
         """Add ``amount`` to counter ``key``."""
         self.counters[key] += amount
+
+    def lag(self, seconds: float) -> None:
+        """One input handled ``seconds`` after its stamp (non-finite values are ignored)."""
+        if math.isfinite(seconds):
+            self._lag_sum += seconds
+            self._lag_n += 1
+            if seconds > self._lag_max:
+                self._lag_max = seconds
+
+    @property
+    def behind(self) -> bool:
+        """True when the mean lag of the last published period exceeded ``behind_lag_s``."""
+        return self.lag_mean_s > self.behind_lag_s
 
     def set_value(self, key: str, value: object) -> None:
         """Report ``key`` = ``value`` (formatted with str, floats to 6 significant digits)."""
@@ -50,11 +77,26 @@ class DiagnosticsReporter:
         """The current DiagnosticStatus."""
         values = [KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())]
         values += [KeyValue(key=k, value=v) for k, v in sorted(self.values.items())]
-        return DiagnosticStatus(level=self.level, name=self._name, message=self.message,
+        level, message = self.level, self.message
+        if self.behind and level == OK:
+            level, message = WARN, f'behind by {self.lag_mean_s * 1e3:.0f} ms (mean input lag)'
+        return DiagnosticStatus(level=level, name=self._name, message=message,
                                 hardware_id=self._hardware_id, values=values)
+
+    def _close_lag_period(self) -> None:
+        if self._lag_n:
+            self.lag_mean_s = self._lag_sum / self._lag_n
+            self.set_value('lag_mean_ms', self.lag_mean_s * 1e3)
+            self.set_value('lag_max_ms', self._lag_max * 1e3)
+        else:
+            self.lag_mean_s = math.nan
+        self.set_value('lagged_inputs', self._lag_n)
+        self._lag_sum = self._lag_max = 0.0
+        self._lag_n = 0
 
     def publish(self) -> None:
         """Publish one DiagnosticArray now."""
+        self._close_lag_period()
         msg = DiagnosticArray()
         msg.header.stamp = self._node.get_clock().now().to_msg()
         msg.status = [self.status()]

@@ -121,6 +121,7 @@ class FrameSyncNode(Node):
             counters['frame_id_mismatch'] += 1
         else:
             now = self.get_clock().now().nanoseconds * 1e-9
+            self.diag.lag(now - stamp)
             for fs in self.sync.push(cid, stamp, blobs, receive_time=now):
                 self.pub.publish(frame_set_to_cloud(fs, self.frame_id))
         dropped = sum(counters[k] for k in DROP_KEYS)

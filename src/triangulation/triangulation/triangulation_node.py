@@ -113,6 +113,7 @@ class TriangulatorNode(Node):
             self.get_logger().debug(str(exc))
             return
         now = self.get_clock().now().nanoseconds * 1e-9
+        self.diag.lag(now - stamp)
         if stamp > now + self.max_future:
             return self._drop('future_stamp')
         if stamp < now - self.max_age:
