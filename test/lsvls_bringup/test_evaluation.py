@@ -3,7 +3,15 @@ import math
 import numpy as np
 import pytest
 
-from lsvls_bringup.evaluation import all_metrics, chi2_interval, nees, Series, signal_metrics
+from lsvls_bringup.evaluation import (
+    all_metrics,
+    ANOVA_MIN_SAMPLES,
+    chi2_interval,
+    MIN_AMPLITUDE,
+    nees,
+    Series,
+    signal_metrics,
+)
 
 
 def circle(t, radius=2.0, period=17.94, phase=0.0):
@@ -68,3 +76,51 @@ def test_nees_of_consistent_errors():
     values = nees(e, np.repeat(cov[None], 5000, axis=0))
     lo, hi = chi2_interval(3, 5000)
     assert lo < values.mean() < hi
+
+
+def test_near_zero_amplitude_gives_no_relative_error():
+    # the winder at rest: y, v_x, v_y, w are zero, their ratio to the truth is meaningless
+    t = np.arange(0, 10, 0.01)
+    rest = Series(t, np.full_like(t, 2.0), np.zeros_like(t), np.full_like(t, math.pi / 2),
+                  np.zeros_like(t), np.zeros_like(t), np.full_like(t, 1e-3))
+    noise = np.random.default_rng(3).normal(0.0, 1e-4, t.size)
+    est = Series(t, rest.x + noise, rest.y + noise, rest.theta + noise, rest.v_x + noise,
+                 rest.v_y + noise, rest.w + noise)
+    metrics = all_metrics(rest, est)
+    for name in ('y', 'v_x', 'v_y', 'w'):
+        m = metrics[name]
+        assert math.isnan(m.amplitude_relative_pct) and math.isnan(m.pointwise_relative_pct)
+        assert f'below the {MIN_AMPLITUDE[name]:g}' in m.not_computed['amplitude_relative_pct']
+        assert m.rmse == pytest.approx(1e-4, rel=0.1)
+        assert m.anova_passes is not None
+    assert metrics['x'].amplitude_relative_pct < 0.01 and not metrics['x'].not_computed
+
+
+def test_anova_not_computed_on_few_samples_or_constant_groups():
+    t = np.arange(0, 36, 0.01)
+    truth = circle(t)
+    short = Series(*(getattr(truth, f)[:ANOVA_MIN_SAMPLES - 1]
+                     for f in ('t', 'x', 'y', 'theta', 'v_x', 'v_y', 'w')))
+    m = signal_metrics(short, short, 'x')
+    assert m.anova_passes is None and math.isnan(m.anova_f)
+    assert f'only {ANOVA_MIN_SAMPLES - 1} samples' in m.not_computed['anova']
+    assert m.rmse == 0.0 and 'errors' not in m.not_computed
+    w = signal_metrics(truth, truth, 'w')  # constant truth, identical estimate
+    assert w.anova_passes is None and 'constant' in w.not_computed['anova']
+
+
+def test_non_finite_samples_are_left_out():
+    t = np.arange(0, 36, 0.01)
+    truth = circle(t)
+    x = truth.x + 0.02
+    x[::5] = np.nan
+    est = Series(t, x, truth.y, truth.theta, truth.v_x, truth.v_y, truth.w)
+    m = signal_metrics(truth, est, 'x')
+    assert m.samples == t.size - len(range(0, t.size, 5))
+    assert m.amplitude_relative_pct == pytest.approx(1.0, rel=1e-6)
+    assert math.isfinite(m.anova_f)
+    empty = signal_metrics(truth, Series(t, np.full_like(t, np.nan), truth.y, truth.theta,
+                                         truth.v_x, truth.v_y, truth.w), 'x')
+    assert math.isnan(empty.rmse) and 'finite' in empty.not_computed['errors']
+    none = signal_metrics(truth.window(100, 101), truth.window(100, 101), 'x')
+    assert none.not_computed['errors'] == 'no samples in the evaluation window'
