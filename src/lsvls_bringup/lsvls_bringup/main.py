@@ -106,7 +106,9 @@ class Progress:
             if status.level == 0 and not (lag and float(lag) > 100.0):
                 continue
             node, _, component = name.partition(': ')
-            text = status.message + (f' (input lag {float(lag):.0f} ms)' if lag else '')
+            text = status.message
+            if lag and 'behind' not in text:
+                text += f' (input lag {float(lag):.0f} ms)'
             groups.setdefault((component, text), []).append(node)
         lines = []
         for (component, text), nodes in groups.items():
@@ -247,15 +249,21 @@ def write_reports(bag_path: Path, site, out: Path) -> int:
     )
 
     contents = open_bag(bag_path)
-    try:
-        report, truth, est, sched = evaluate(contents, site)
-    except ValueError as exc:
-        print(f'lsvls: cannot evaluate: {exc}', file=sys.stderr)
-        return 1
+    report, truth, est, sched = evaluate(contents, site, strict=False)
     extra = offline_presets_section(contents, site)
     path = write_report(report, truth, est, sched, site, out, extra_sections=extra)
     print(comparison_table(report))
     print(f'\nlsvls: report {path}')
+    if not report.evaluated:
+        reason = report.fatal or '; '.join(report.not_computed.values())
+        print(f'lsvls: cannot evaluate: {reason}', file=sys.stderr)
+        return 1
+    missed = [g.goal for g in report.goals if g.met is False]
+    if missed or report.goals_not_evaluated:
+        print(f'lsvls: goals missed: {missed or "none"}; not evaluated: '
+              f'{report.goals_not_evaluated or "none"}', file=sys.stderr)
+    else:
+        print('lsvls: every accuracy goal met')
     return 0
 
 

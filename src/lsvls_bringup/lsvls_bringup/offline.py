@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, m in report.metrics.items():
         print(f'  {name:6s} RMSE {m.rmse:.4g}  mean rel. (amplitude) '
               f'{m.amplitude_relative_pct:.3f} %  ANOVA F {m.anova_f:.3g} '
-              f'({"pass" if m.anova_passes else "FAIL"})')
+              f'({"n/a" if m.anova_passes is None else "pass" if m.anova_passes else "FAIL"})')
     return 0
 
 
