@@ -268,6 +268,26 @@ def test_truth_buffer_interpolates_and_unwraps_yaw():
     np.testing.assert_allclose(buf.pose(1.025), [0.25, 0.5, 0.3, math.pi - 0.05])
 
 
+def test_hidden_markers_give_frames_without_blobs(site):
+    cam = site.camera(1)
+    x, y = cam.position[0], cam.position[1]          # the winder right below camera 1
+    truth = TruthBuffer(site.markers, max_extrapolation_s=10.0)
+    for k in range(400):
+        truth.add(k * 0.01, x, y, site.route.height, 0.0)
+    truth.set_hidden(1.0, True)
+    truth.set_hidden(2.0, False)
+    assert not truth.hidden(0.99) and truth.hidden(1.0) and truth.hidden(1.99)
+    assert not truth.hidden(2.0)
+    assert truth(1.5) is None and truth(2.5) is not None
+    sim = SimulatedWiimote(cam, truth, SimParams(dropout_prob=0.0), seed=1, t0=0.0)
+    frames = sim.frames_until(3.5)
+    blobs = {round(f.capture_time, 2): f.blobs.shape[0] for f in frames}
+    assert all(n == 0 for t, n in blobs.items() if 1.0 <= t < 1.95)
+    assert all(n == 3 for t, n in blobs.items() if t < 0.95 or 2.05 <= t < 3.0)
+    truth.set_hidden(math.nan, True)                   # ignored
+    assert not truth.hidden(3.0)
+
+
 def test_scripted_truth_follows_the_route(site):
     truth = ScriptedTruth(site.route, site.markers)
     for t in (0.0, 4.0, 17.94):

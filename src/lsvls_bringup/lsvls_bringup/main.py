@@ -46,11 +46,23 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                              'node')
     parser.add_argument('--startup-timeout', type=float, default=90.0,
                         help='seconds to wait for /winder/odom')
+    parser.add_argument('--blackout', action='append', default=[], metavar='AT:DURATION',
+                        help='hide every IR marker DURATION s long, AT s after the odometry '
+                             "starts (the simulator's ~/hide_markers); repeatable")
     parser.add_argument('--no-report', action='store_true', help='record only')
     parser.add_argument('--quiet', action='store_true', help='no progress display')
     args = parser.parse_args(argv)
     if not (math.isfinite(args.laps) and args.laps > 0):
         parser.error('--laps must be a positive number')
+    args.blackouts = []
+    for item in args.blackout:
+        try:
+            at, duration = (float(v) for v in item.split(':'))
+        except ValueError:
+            parser.error(f'--blackout takes AT:DURATION in seconds, got {item!r}')
+        if not (math.isfinite(at) and math.isfinite(duration) and at >= 0 and duration > 0):
+            parser.error(f'--blackout {item!r}: AT >= 0 and DURATION > 0 s')
+        args.blackouts.append((at, duration))
     return args
 
 
@@ -85,6 +97,17 @@ class Progress:
                                       50)
         self.node.create_subscription(DiagnosticArray, '/camera_scheduler/active',
                                       self._on_active, LATCHED_QOS)
+        from std_srvs.srv import SetBool
+        self._hide = self.node.create_client(SetBool, '/winder_sim/hide_markers')
+        self._hide_request = SetBool.Request
+
+    def hide_markers(self, hidden: bool) -> None:
+        """Ask the simulator to hide (or show) every marker; does not wait for the answer."""
+        if self._hide.service_is_ready():
+            self._hide.call_async(self._hide_request(data=hidden))
+        else:
+            print(f'lsvls: /winder_sim/hide_markers is not available; markers '
+                  f'{"not hidden" if hidden else "not shown"}', file=sys.stderr)
 
     def _on_odom(self, msg) -> None:
         self.odom = msg
@@ -204,8 +227,13 @@ def run(args: argparse.Namespace) -> int:
               f'{args.laps:g} laps ({duration:.1f} s)', flush=True)
         t_run = time.monotonic()
         cpu.start()
+        events = sorted([(at, True) for at, _ in args.blackouts]
+                        + [(at + d, False) for at, d in args.blackouts])
         while (elapsed := time.monotonic() - t_run) < duration:
-            progress.spin_for(0.5)
+            step = 0.5 if not events else max(0.0, min(0.5, events[0][0] - elapsed))
+            progress.spin_for(step)
+            while events and time.monotonic() - t_run >= events[0][0]:
+                progress.hide_markers(events.pop(0)[1])
             if not args.quiet:
                 lap = elapsed / site.route.lap_period
                 sys.stdout.write(f'\r  t {elapsed:5.1f}/{duration:.0f} s  lap {lap:4.2f}  '

@@ -53,6 +53,11 @@ ACTIVE = '/camera_scheduler/active'
 POSE_MEASURED = '/winder/pose_measured'
 #: A camera counts for the coverage until this long after its last recorded frame.
 FRAME_TIMEOUT_S = 0.5
+MARKERS_HIDDEN = '/winder/markers_hidden'
+#: After the markers reappear the fix is back once the position error stays below
+#: FIX_ERROR_M for FIX_HOLD_S of odometry.
+FIX_ERROR_M = 0.010
+FIX_HOLD_S = 0.5
 
 #: How the report names the per-signal quantities of ``SignalMetrics.not_computed``.
 QUANTITY_NAMES = {'errors': 'errors (RMSE, mean abs, bias)',
@@ -260,6 +265,8 @@ class RunReport:
     cameras_without_frames: list[int] = field(default_factory=list)
     cameras_failed: dict[int, float] = field(default_factory=dict)
     figures: list[str] = field(default_factory=list)
+    max_odom_gap_s: float = math.nan
+    blackouts: list[dict] = field(default_factory=list)
 
     @property
     def evaluated(self) -> bool:
@@ -347,6 +354,52 @@ def latencies(contents: BagContents) -> dict[str, float]:
     if odom_rx.size:
         latency['odom_stamp_to_receipt_mean'] = float((odom_rx - odom_stamp).mean() * 1e3)
     return latency
+
+
+def marker_blackouts(contents: BagContents) -> list[tuple[float, float]]:
+    """(hidden from, shown again at) receive times (s) of the simulator's marker blackouts
+    (/winder/markers_hidden); a blackout still on at the end of the bag ends at inf.
+    """
+    out: list[tuple[float, float]] = []
+    since = None
+    for m in contents.by_topic(MARKERS_HIDDEN):
+        try:
+            hidden = bool(m.decode().data)
+        except Exception:  # noqa: BLE001 - a damaged message is skipped
+            continue
+        t = m.t_ns * 1e-9
+        if hidden and since is None:
+            since = t
+        elif not hidden and since is not None:
+            out.append((since, t))
+            since = None
+    if since is not None:
+        out.append((since, math.inf))
+    return out
+
+
+def fix_back_after(truth: Series, est: Series, shown_t: float) -> float:
+    """Seconds from ``shown_t`` to the first estimate sample from which the position error
+    stays below FIX_ERROR_M for FIX_HOLD_S (with odometry throughout); inf if never.
+    """
+    sel = est.t >= shown_t
+    t = est.t[sel]
+    if not t.size or truth.t.size < 2:
+        return math.inf
+    inside = (t >= truth.t[0]) & (t <= truth.t[-1])
+    tr = truth.interpolate(t)
+    err = np.hypot(est.x[sel] - tr.x, est.y[sel] - tr.y)
+    bad = ~(inside & (err < FIX_ERROR_M))
+    gaps = np.diff(t, append=np.inf) > 0.1          # odometry stops after this sample
+    for i in range(t.size):
+        if bad[i]:
+            continue
+        j = np.searchsorted(t, t[i] + FIX_HOLD_S, side='right')
+        if j >= t.size:
+            return math.inf   # not enough odometry left to tell
+        if not bad[i:j].any() and not gaps[i:j].any():
+            return float(t[i] - shown_t)
+    return math.inf
 
 
 def _finite_rows(series: Series, covs: np.ndarray | None
@@ -525,6 +578,14 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
     if 'odom_stamp_to_receipt_mean' not in latency:
         nc['latency odom stamp → receipt'] = f'no {ODOM} messages in the bag'
     counts = {topic: len(contents.by_topic(topic)) for topic in sorted(contents.topics)}
+    max_gap = float(np.max(np.diff(est.t))) if n >= 2 else math.nan
+    if n < 2:
+        nc['largest odometry gap'] = reason_no_errors
+    blackouts = []
+    for hidden_t, shown_t in marker_blackouts(contents):
+        after = fix_back_after(truth_all, est_all, shown_t) if has_truth else math.nan
+        blackouts.append({'hidden_s': hidden_t - start if math.isfinite(start) else math.nan,
+                          'duration_s': shown_t - hidden_t, 'fix_back_after_s': after})
     report = RunReport(
         bag=str(contents.path), truncated=contents.truncated, problem=contents.problem,
         duration_s=float(est.t[-1] - est.t[0]) if n else 0.0, samples=n,
@@ -532,7 +593,8 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
         nees_bounds=nees_bounds, coverage_fraction=coverage, mean_awake=mean_awake,
         switches=max(0, len(sched) - 1) if sched else None, latency_ms=latency,
         counts=counts, not_computed=nc, notes=notes, fatal=fatal, label=label,
-        cameras_without_frames=without_frames, cameras_failed=failed)
+        cameras_without_frames=without_frames, cameras_failed=failed,
+        max_odom_gap_s=max_gap, blackouts=blackouts)
     return report, truth, est, sched
 
 
@@ -904,6 +966,15 @@ def write_report(report: RunReport, truth: Series, est: Series, sched: list, sit
            f'schedule changes: {switches}']
     for key, value in report.latency_ms.items():
         md.append(f'* Latency {key.replace("_", " ")}: {value:.1f} ms')
+    md.append(f'* Largest gap between odometry samples in the window: '
+              f'{_num(1000 * report.max_odom_gap_s, ".0f", " ms")}')
+    for b in report.blackouts:
+        back = b['fix_back_after_s']
+        md.append(f'* Markers hidden {b["hidden_s"]:.1f} s after the start for '
+                  f'{b["duration_s"]:.2f} s: fix back (position error < '
+                  f'{1000 * FIX_ERROR_M:.0f} mm for {FIX_HOLD_S:g} s) '
+                  + (f'{back:.2f} s after they reappeared' if math.isfinite(back)
+                     else 'never (or not measurable)'))
     floors = ', '.join(f'{name} {value:g} {UNITS[name]}' for name, value in MIN_AMPLITUDE.items())
     md += ['', '## Definitions', '',
            '* amplitude-normalised relative error = mean |e| / max |truth| × 100 %;',

@@ -32,6 +32,7 @@ from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
+from lsvls_ros.topics import GROUND_TRUTH_TOPIC, MARKERS_HIDDEN_TOPIC
 from wiimote_driver.fake_wiimote import FakeWiimote, SimBlobSource
 from wiimote_driver.hid_backend import HidWiimote
 from wiimote_driver.hid_protocol import SENSITIVITY_BLOCKS
@@ -45,7 +46,6 @@ from wiimote_driver.sim_backend import (
 )
 
 NODE_NAME = 'wiimote_driver'
-GROUND_TRUTH_TOPIC = '/winder/ground_truth'
 _D = SimParams()
 
 SPECS = (
@@ -162,6 +162,8 @@ class WiimoteDriverNode(Node):
                     self.site.markers, max_extrapolation_s=p['truth_max_extrapolation_s'])
                 self.create_subscription(Odometry, GROUND_TRUTH_TOPIC, self._on_truth,
                                          RELIABLE_QOS)
+                self.create_subscription(Bool, MARKERS_HIDDEN_TOPIC, self._on_markers_hidden,
+                                         LATCHED_QOS)
             truth = self.truth_buffer
         else:
             truth = ScriptedTruth(self.site.route, self.site.markers, p['scripted_epoch_s'])
@@ -235,6 +237,10 @@ class WiimoteDriverNode(Node):
         if not self.truth_buffer.add(s['t'], s['x'], s['y'], s['z'], s['yaw']):
             self.diag.count('truth_rejected')
             self._warnings.warn('truth', f'{GROUND_TRUTH_TOPIC}: non-finite pose dropped')
+
+    def _on_markers_hidden(self, msg: Bool) -> None:
+        """The simulator hid (or showed) every marker: from now on no blobs (or blobs)."""
+        self.truth_buffer.set_hidden(self._now(), bool(msg.data))
 
     def _on_enable(self, msg: Bool) -> None:
         now = self._now()

@@ -277,6 +277,7 @@ class TruthBuffer:
         self.max_extrapolation_s = float(max_extrapolation_s)
         self._t: deque[float] = deque()
         self._pose: deque[np.ndarray] = deque()
+        self._hidden: deque[tuple[float, bool]] = deque(maxlen=64)   # (from t, hidden)
         self.rejected = 0
 
     def __len__(self) -> int:
@@ -314,6 +315,18 @@ class TruthBuffer:
         out[3] = ref[3] + math.remainder(sample[3] - ref[3], 2.0 * math.pi)
         return out
 
+    def set_hidden(self, t: float, hidden: bool) -> None:
+        """From time ``t`` (s) on, every marker is hidden (True) or visible (False)."""
+        if math.isfinite(t):
+            self._hidden.append((float(t), bool(hidden)))
+
+    def hidden(self, t: float) -> bool:
+        """True when the markers are hidden at time ``t`` (s)."""
+        for since, hidden in reversed(self._hidden):
+            if t >= since:
+                return hidden
+        return False
+
     def covers(self, t: float) -> bool:
         """True once a sample at or after ``t`` (s) has arrived (``t`` is interpolated)."""
         return bool(self._t) and t <= self._t[-1]
@@ -338,8 +351,8 @@ class TruthBuffer:
         return p0 + w * (p1 - p0)
 
     def __call__(self, t: float) -> np.ndarray | None:
-        """(3, 3) world markers at time t, or None."""
-        pose = self.pose(t)
+        """(3, 3) world markers at time t, or None (unknown pose, or markers hidden)."""
+        pose = None if self._hidden and self.hidden(t) else self.pose(t)
         if pose is None:
             return None
         return self.layout.world_points(*pose)

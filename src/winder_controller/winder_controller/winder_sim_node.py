@@ -5,8 +5,11 @@ Subscribes ``/winder/cmd_vel`` (geometry_msgs/Twist, RELIABLE); publishes
 ``/winder/markers_true`` (geometry_msgs/PoseArray p1, p2, p3, every step),
 ``/winder/helix`` (nav_msgs/Path, LATCHED, at ``helix_publish_rate``),
 ``~/applied_cmd`` (geometry_msgs/TwistStamped: the command the plant is
-integrating and the simulator time it took effect; published when it changes)
-and, with ``publish_clock``, ``/clock``. The model is ``winder_controller.plant``.
+integrating and the simulator time it took effect; published when it changes),
+``/winder/markers_hidden`` (std_msgs/Bool, LATCHED: true while every IR marker of the
+winder is hidden -- occluded or switched off -- so the simulated cameras see no blobs;
+set with the ``~/hide_markers`` service, std_srvs/SetBool) and, with
+``publish_clock``, ``/clock``. The model is ``winder_controller.plant``.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import Bool
+from std_srvs.srv import SetBool
 
 from lsvls_core.route import CircularRoute
 from lsvls_ros.conversions import odometry_from_state, seconds_to_stamp, yaw_to_quaternion
@@ -27,6 +32,7 @@ from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
+from lsvls_ros.topics import GROUND_TRUTH_TOPIC, MARKERS_HIDDEN_TOPIC
 from winder_controller.plant import MandrelModel, PlantLimits, WinderPlant, WinderState
 from winder_controller.ros_util import shutdown_safe
 
@@ -125,7 +131,7 @@ class WinderSimNode(Node):
         self._wall_start = self._wall.now().nanoseconds * 1e-9
         self._steps = 0
 
-        self._pub_odom = self.create_publisher(Odometry, '/winder/ground_truth', RELIABLE_QOS)
+        self._pub_odom = self.create_publisher(Odometry, GROUND_TRUTH_TOPIC, RELIABLE_QOS)
         self._pub_markers = self.create_publisher(PoseArray, '/winder/markers_true',
                                                   RELIABLE_QOS)
         self._pub_helix = self.create_publisher(Path, '/winder/helix', LATCHED_QOS)
@@ -133,6 +139,9 @@ class WinderSimNode(Node):
         self._pub_clock = (self.create_publisher(ClockMsg, '/clock', 10)
                            if self._publish_clock else None)
         self.create_subscription(Twist, '/winder/cmd_vel', self._on_cmd, RELIABLE_QOS)
+        self._pub_hidden = self.create_publisher(Bool, MARKERS_HIDDEN_TOPIC, LATCHED_QOS)
+        self._pub_hidden.publish(Bool(data=False))
+        self.create_service(SetBool, '~/hide_markers', self._on_hide_markers)
         self._diag = DiagnosticsReporter(self, 'plant', hardware_id='winder')
         self._helix_every = max(1, round(p['rate'] / p['helix_publish_rate']))
         if self._publish_clock:
@@ -156,6 +165,17 @@ class WinderSimNode(Node):
         return self._plant.time
 
     # ------------------------------------------------------------ callbacks
+    def _on_hide_markers(self, request: SetBool.Request, response: SetBool.Response
+                         ) -> SetBool.Response:
+        """Hide (data true) or show every IR marker: the cameras see no blobs meanwhile."""
+        self._pub_hidden.publish(Bool(data=bool(request.data)))
+        self._diag.count('markers_hidden' if request.data else 'markers_shown')
+        self.get_logger().info(f'winder_sim: markers {"hidden" if request.data else "shown"} '
+                               f'at t = {self._plant.time:.3f} s')
+        response.success = True
+        response.message = 'markers hidden' if request.data else 'markers shown'
+        return response
+
     def _on_cmd(self, msg: Twist) -> None:
         v, w = msg.linear.x, msg.angular.z
         if not (math.isfinite(v) and math.isfinite(w)):
