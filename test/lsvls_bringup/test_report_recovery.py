@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from lsvls_bringup.report import FIX_HOLD_S, fix_back_after, Series
+from lsvls_bringup.report import fix_back_after, FIX_HOLD_S, Series
 
 
 def _series(t, x):
