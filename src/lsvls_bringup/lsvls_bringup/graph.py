@@ -10,7 +10,7 @@ program (``lsvls_bringup.bringup``) starts it; the ROS 2 launch file
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 import sys
 from typing import Any
@@ -141,7 +141,7 @@ NOT_RECORDED = ('/rosout', '/parameter_events', '/winder/markers_true',
 
 def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                 scheduler_policy: str = 'footprint', paper_ekf: bool = False,
-                drivers: bool = True) -> list[NodeSpec]:
+                drivers: bool = True, sim_time: bool = False) -> list[NodeSpec]:
     """The simulated system: simulator, 16 drivers, sync, triangulation, EKF(s), scheduler,
     controller.
 
@@ -150,11 +150,15 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
     the paper preset offline over the recorded /winder/markers (same measurements,
     no CPU taken from the live graph). The controller and scheduler use the
     ``ekf_preset`` filter on /winder/odom.
+
+    ``sim_time``: the simulator publishes /clock, slowed down while a node falls behind
+    (``adaptive_time_scale``), and every other node runs on it (``use_sim_time``).
     """
     common = {'rig_file': rig_file} if rig_file else {}
+    sim = {'publish_clock': True, 'adaptive_time_scale': True} if sim_time else {}
     nodes = [NodeSpec('winder_sim', 'winder_controller', 'winder_sim',
                       'winder_controller.winder_sim_node', params_files=('winder_sim.yaml',),
-                      parameters={**common, 'rate': SIM_RATE_HZ},
+                      parameters={**common, **sim, 'rate': SIM_RATE_HZ},
                       node_class='winder_controller.winder_sim_node:WinderSimNode',
                       group='plant')]
     if drivers:
@@ -205,6 +209,10 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                  node_class='lsvls_bringup.visualization_node:VisualizationNode',
                  group='background', nice=BACKGROUND_NICE),
     ]
+    if sim_time:
+        nodes = [spec if spec.name == 'winder_sim' else
+                 replace(spec, parameters={**spec.parameters, 'use_sim_time': True})
+                 for spec in nodes]
     return nodes
 
 

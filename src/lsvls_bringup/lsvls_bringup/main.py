@@ -49,6 +49,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument('--blackout', action='append', default=[], metavar='AT:DURATION',
                         help='hide every IR marker DURATION s long, AT s after the odometry '
                              "starts (the simulator's ~/hide_markers); repeatable")
+    parser.add_argument('--sim-time', action='store_true',
+                        help="run the graph on the simulator's /clock, slowed down while a "
+                             "node falls behind (results independent of the machine's "
+                             'speed); laps and --blackout times are then simulated seconds')
     parser.add_argument('--no-report', action='store_true', help='record only')
     parser.add_argument('--quiet', action='store_true', help='no progress display')
     args = parser.parse_args(argv)
@@ -90,6 +94,7 @@ class Progress:
         self.odom = None
         self.odom_count = 0
         self.odom_wall = -math.inf
+        self.odom_stamp = math.nan
         self.awake = ''
         self.statuses: dict[str, object] = {}   # newest DiagnosticStatus per name
         self.node.create_subscription(Odometry, '/winder/odom', self._on_odom, RELIABLE_QOS)
@@ -113,6 +118,7 @@ class Progress:
         self.odom = msg
         self.odom_count += 1
         self.odom_wall = time.monotonic()
+        self.odom_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
     def _on_diagnostics(self, msg) -> None:
         for status in msg.status:
@@ -183,10 +189,11 @@ def run(args: argparse.Namespace) -> int:
     out = args.out.resolve()
     bag_path = out / f'bag_{stamp}'
     nodes = build_graph(site, rig_file=args.rig, ekf_preset=args.preset,
-                        scheduler_policy=args.policy)
+                        scheduler_policy=args.policy, sim_time=args.sim_time)
     recorder = NodeSpec('bag_recorder', 'lsvls_bringup', 'recorder',
                         'lsvls_bringup.recorder_node',
-                        parameters={'bag_path': str(bag_path), 'exclude': list(NOT_RECORDED)},
+                        parameters={'bag_path': str(bag_path), 'exclude': list(NOT_RECORDED),
+                                    **({'use_sim_time': True} if args.sim_time else {})},
                         node_class='lsvls_bringup.recorder_node:BagRecorder',
                         group='background', nice=BACKGROUND_NICE)
     try:
@@ -229,11 +236,25 @@ def run(args: argparse.Namespace) -> int:
         cpu.start()
         events = sorted([(at, True) for at, _ in args.blackouts]
                         + [(at + d, False) for at, d in args.blackouts])
-        while (elapsed := time.monotonic() - t_run) < duration:
+        sim_start = progress.odom_stamp
+
+        def run_time() -> float:
+            """Seconds of the run so far: simulated (odometry stamps) or wall."""
+            if args.sim_time:
+                return progress.odom_stamp - sim_start
+            return time.monotonic() - t_run
+
+        while (elapsed := run_time()) < duration:
             step = 0.5 if not events else max(0.0, min(0.5, events[0][0] - elapsed))
-            progress.spin_for(step)
-            while events and time.monotonic() - t_run >= events[0][0]:
+            progress.spin_for(max(step, 0.01) if args.sim_time else step)
+            while events and run_time() >= events[0][0]:
                 progress.hide_markers(events.pop(0)[1])
+            if args.sim_time and time.monotonic() - progress.odom_wall > args.startup_timeout:
+                print(f'\nlsvls: no /winder/odom for {args.startup_timeout:.0f} s of wall '
+                      'time; what the nodes report:\n' + '\n'.join(progress.diagnosis()),
+                      file=sys.stderr)
+                code = 1
+                break
             if not args.quiet:
                 lap = elapsed / site.route.lap_period
                 sys.stdout.write(f'\r  t {elapsed:5.1f}/{duration:.0f} s  lap {lap:4.2f}  '

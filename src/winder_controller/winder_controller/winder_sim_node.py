@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import sys
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
@@ -33,10 +34,12 @@ from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 from lsvls_ros.topics import GROUND_TRUTH_TOPIC, MARKERS_HIDDEN_TOPIC
+from winder_controller.pacing import Pacer, PacingConfig
 from winder_controller.plant import MandrelModel, PlantLimits, WinderPlant, WinderState
 from winder_controller.ros_util import shutdown_safe
 
 NODE_NAME = 'winder_sim'
+_PACING = PacingConfig()
 
 SPECS = (
     ParamSpec('rig_file', '', 'site file with the route and the marker layout; '
@@ -49,6 +52,16 @@ SPECS = (
               '(fixed steps of 1/rate, paced by time_scale)', read_only=True),
     ParamSpec('time_scale', 1.0, 'real-time factor with publish_clock (2.0 = twice as fast '
               'as the wall clock)', '-', 0.01, 100.0, read_only=True),
+    ParamSpec('adaptive_time_scale', False, 'with publish_clock: slow the simulated time '
+              'down while a node falls behind it (winder_controller.pacing), up to '
+              'time_scale', read_only=True),
+    ParamSpec('min_time_scale', _PACING.min_scale, 'adaptive_time_scale: lowest real-time '
+              'factor', '-', 0.001, 100.0, read_only=True),
+    ParamSpec('lag_high_s', _PACING.lag_high_s, 'adaptive_time_scale: a node this far behind '
+              'the simulated time (its clock and input lag on /diagnostics) slows it', 's',
+              0.001, 10.0, read_only=True),
+    ParamSpec('lag_low_s', _PACING.lag_low_s, 'adaptive_time_scale: every node within this '
+              'of the simulated time lets it speed up again', 's', 0.0, 10.0, read_only=True),
     ParamSpec('max_speed', 1.5, 'forward speed limit of the winder', 'm/s', 0.01, 20.0,
               read_only=True),
     ParamSpec('max_reverse_speed', 0.5, 'reverse speed limit (0 = cannot reverse)', 'm/s',
@@ -144,6 +157,17 @@ class WinderSimNode(Node):
         self.create_service(SetBool, '~/hide_markers', self._on_hide_markers)
         self._diag = DiagnosticsReporter(self, 'plant', hardware_id='winder')
         self._helix_every = max(1, round(p['rate'] / p['helix_publish_rate']))
+        self._pacer = None
+        if self._publish_clock and p['adaptive_time_scale']:
+            try:
+                pacing = PacingConfig(max_scale=self._time_scale,
+                                      min_scale=min(p['min_time_scale'], self._time_scale),
+                                      lag_high_s=p['lag_high_s'], lag_low_s=p['lag_low_s'])
+            except ValueError as exc:
+                raise ParameterError(f'node {NODE_NAME!r}: {exc}') from exc
+            self._pacer = Pacer(pacing, self._wall_now())
+            self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                     50)
         if self._publish_clock:
             self._timer = self.create_timer(self._dt / self._time_scale, self._on_tick,
                                             clock=self._wall)
@@ -160,11 +184,42 @@ class WinderSimNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _wall_now(self) -> float:
+        return self._wall.now().nanoseconds * 1e-9
+
     def sim_time(self) -> float:
         """The simulator's time, s (= the plant's)."""
         return self._plant.time
 
     # ------------------------------------------------------------ callbacks
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """Each node's lag behind the simulated time: how old its clock is (the stamp of
+        its /diagnostics) plus the lag of its input it reports (``lag_mean_ms``).
+        """
+        clock_lag = self._plant.time - (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        for status in msg.status:
+            if status.name.startswith(f'{self.get_name()}:'):
+                continue
+            lag = clock_lag
+            for kv in status.values:
+                if kv.key == 'lag_mean_ms':
+                    try:
+                        lag += float(kv.value) * 1e-3
+                    except ValueError:
+                        pass
+                    break
+            self._pacer.observe(lag)
+
+    def _pace(self) -> None:
+        """Apply the pacer's real-time factor to the step timer (when it changed)."""
+        scale = self._pacer.update(self._wall_now())
+        if scale != self._time_scale:
+            self._time_scale = scale
+            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(self._dt / scale, self._on_tick, clock=self._wall)
+            self._diag.count('time_scale_changes')
+
     def _on_hide_markers(self, request: SetBool.Request, response: SetBool.Response
                          ) -> SetBool.Response:
         """Hide (data true) or show every IR marker: the cameras see no blobs meanwhile."""
@@ -226,6 +281,8 @@ class WinderSimNode(Node):
         if self._steps % self._helix_every == 0:
             self._publish_helix()
             self._update_diagnostics(state)
+        if self._pacer is not None:
+            self._pace()
 
     def _reanchor(self, t: float) -> WinderPlant:
         s = self._plant.state
@@ -272,6 +329,9 @@ class WinderSimNode(Node):
         self._diag.set_value('speed', s.v)
         self._diag.set_value('yaw_rate', s.w)
         self._diag.set_value('real_time_factor', sim / wall if wall > 0 else 0.0)
+        self._diag.set_value('time_scale', self._time_scale)
+        if self._pacer is not None:
+            self._diag.set_value('worst_lag_s', self._pacer.worst_lag_s)
         self._diag.set_value('mandrel_rise', self._plant.mandrel_height())
         self._diag.set_value('steps', self._steps)
         if self._timed_out:
