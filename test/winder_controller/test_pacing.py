@@ -14,7 +14,7 @@ def test_the_simulated_time_slows_while_a_node_is_behind_and_recovers():
     pacer.observe(0.02)
     pacer.observe(0.3)                       # the worst lag of the period counts
     assert pacer.update(0.5) == 1.0          # not a period yet
-    assert pacer.update(1.0) == 0.5
+    assert pacer.update(1.0) == 0.5 and pacer.last_worst_s == 0.3
     pacer.observe(0.2)
     assert pacer.update(2.0) == 0.25
     for k in range(3, 10):

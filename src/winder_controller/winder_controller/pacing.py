@@ -56,17 +56,13 @@ class Pacer:
         self.scale = config.max_scale
         self._last_update = start_wall_s
         self._worst = -math.inf
+        self.last_worst_s = math.nan   # the worst lag of the last completed period
         self.changes = 0
 
     def observe(self, lag_s: float) -> None:
         """One node's lag behind the simulated time, s (non-finite values are ignored)."""
         if math.isfinite(lag_s) and lag_s > self._worst:
             self._worst = lag_s
-
-    @property
-    def worst_lag_s(self) -> float:
-        """The worst lag observed since the last change of period (-inf if none)."""
-        return self._worst
 
     def update(self, wall_s: float) -> float:
         """The real-time factor at wall time ``wall_s`` (changed at most once per period)."""
@@ -75,6 +71,7 @@ class Pacer:
             return self.scale
         self._last_update = wall_s
         worst, self._worst = self._worst, -math.inf
+        self.last_worst_s = worst if math.isfinite(worst) else math.nan
         old = self.scale
         if worst > cfg.lag_high_s:
             self.scale = max(cfg.min_scale, self.scale * cfg.decrease)

@@ -331,7 +331,7 @@ class WinderSimNode(Node):
         self._diag.set_value('real_time_factor', sim / wall if wall > 0 else 0.0)
         self._diag.set_value('time_scale', self._time_scale)
         if self._pacer is not None:
-            self._diag.set_value('worst_lag_s', self._pacer.worst_lag_s)
+            self._diag.set_value('worst_lag_s', self._pacer.last_worst_s)
         self._diag.set_value('mandrel_rise', self._plant.mandrel_height())
         self._diag.set_value('steps', self._steps)
         if self._timed_out:
