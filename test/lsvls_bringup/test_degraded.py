@@ -1,0 +1,127 @@
+"""The whole graph when things go wrong: a starved CPU, and every marker hidden for 1 s.
+
+Each test runs the main job (``--sim-time``: the simulated clock slows down while a node
+falls behind, so the outcome does not depend on the machine's speed) and checks what a
+stock subscriber of /winder/odom and /winder/ground_truth sees, in its own process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import threading
+import time
+
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from ros_helpers import private_node
+
+from lsvls_ros.qos import RELIABLE_QOS
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+
+
+class StockSubscriber:
+    """/winder/odom and /winder/ground_truth as any other robot would see them."""
+
+    def __init__(self) -> None:
+        self.odom: list[tuple[float, float, float]] = []     # stamp s, x m, y m
+        self.truth: list[tuple[float, float, float]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._ready = threading.Event()
+        self._thread.start()
+        assert self._ready.wait(30.0)
+
+    @staticmethod
+    def _row(msg: Odometry) -> tuple[float, float, float]:
+        s = msg.header.stamp
+        p = msg.pose.pose.position
+        return s.sec + s.nanosec * 1e-9, p.x, p.y
+
+    def _spin(self) -> None:
+        with private_node('stock_subscriber') as (node, executor):
+            node.create_subscription(Odometry, '/winder/odom',
+                                     lambda m: self.odom.append(self._row(m)), RELIABLE_QOS)
+            node.create_subscription(Odometry, '/winder/ground_truth',
+                                     lambda m: self.truth.append(self._row(m)), RELIABLE_QOS)
+            self._ready.set()
+            while not self._stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(30.0)
+
+    def errors_after(self, settle_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps, position errors m) of the odometry after the first ``settle_s``."""
+        odom = np.array(sorted(self.odom))
+        truth = np.array(sorted(self.truth))
+        assert odom.shape[0] > 100 and truth.shape[0] > 100
+        keep = (odom[:, 0] >= odom[0, 0] + settle_s) & (odom[:, 0] <= truth[-1, 0])
+        t = odom[keep, 0]
+        err = np.hypot(odom[keep, 1] - np.interp(t, truth[:, 0], truth[:, 1]),
+                       odom[keep, 2] - np.interp(t, truth[:, 0], truth[:, 2]))
+        return t, err
+
+
+def run_main_job(out: Path, laps: float, *extra: str, prefix: tuple[str, ...] = (),
+                 timeout_s: float = 600.0) -> tuple[subprocess.CompletedProcess, dict,
+                                                    StockSubscriber]:
+    """The main job with ``--sim-time`` watched by a stock subscriber; (result, report.json,
+    subscriber)."""
+    subscriber = StockSubscriber()
+    try:
+        result = subprocess.run(
+            [*prefix, sys.executable, '-m', 'lsvls_bringup.main', '--laps', str(laps),
+             '--out', str(out), '--quiet', '--sim-time', *extra],
+            capture_output=True, text=True, timeout=timeout_s, env=os.environ)
+    finally:
+        subscriber.close()
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    report = json.loads((out / 'report' / 'report.json').read_text())
+    return result, report, subscriber
+
+
+def busy_loop(core: int) -> subprocess.Popen:
+    """A process that keeps CPU ``core`` busy (a compute-bound neighbour)."""
+    return subprocess.Popen(['taskset', '-c', str(core), sys.executable, '-c',
+                             'while True: pass'])
+
+
+def test_graph_pinned_to_one_busy_core_keeps_tracking(tmp_path):
+    # the whole graph on core 0, which a busy neighbour shares: about half a core in all
+    hog = busy_loop(0)
+    try:
+        started = time.monotonic()
+        result, report, sub = run_main_job(tmp_path, 0.8, prefix=('taskset', '-c', '0'))
+        wall = time.monotonic() - started
+    finally:
+        hog.kill()
+        hog.wait()
+    t, err = sub.errors_after(6.0)
+    gaps = np.diff(t)
+    assert float(np.sqrt(np.mean(err ** 2))) <= 0.002, result.stdout[-2000:]
+    assert gaps.max() <= 0.1
+    assert report['position_rmse_m'] <= 0.002
+    print(f'one busy core: {wall:.0f} s wall for the run, RMSE '
+          f'{1e3 * np.sqrt(np.mean(err ** 2)):.2f} mm, max gap {1e3 * gaps.max():.0f} ms')
+
+
+def test_fix_is_back_within_a_second_after_every_marker_was_hidden(tmp_path):
+    result, report, sub = run_main_job(tmp_path, 0.9, '--blackout', '6:1.0')
+    assert len(report['blackouts']) == 1, result.stdout[-2000:]
+    blackout = report['blackouts'][0]
+    assert 0.95 <= blackout['duration_s'] <= 1.2
+    assert blackout['fix_back_after_s'] is not None
+    assert blackout['fix_back_after_s'] <= 1.0, blackout
+    # and a stock subscriber sees the odometry stop or drift while the markers are hidden
+    # and come back right once they are seen again
+    t, err = sub.errors_after(0.0)
+    shown = t[0] + 6.0 + 1.0 + blackout['fix_back_after_s']
+    later = (t >= shown) & (t <= shown + 2.0)
+    assert later.sum() > 100 and err[later].max() < 0.01
