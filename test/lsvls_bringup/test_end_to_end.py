@@ -1,4 +1,9 @@
-"""The main job end to end: 1.5 laps of the whole graph, the report's goals, the bag, replay."""
+"""The main job end to end: 1.5 laps of the whole graph, the report's goals, the bag, replay.
+
+The graph runs on the simulator's clock (``--sim-time``), which slows down while a node falls
+behind, so the goals are checked the same way on a fast and on a slow machine; the real-time
+default of ``make run`` is measured in docs/results.md.
+"""
 
 import json
 import os
@@ -25,7 +30,7 @@ def run(tmp_path_factory):
     out = tmp_path_factory.mktemp('e2e')
     result = subprocess.run(
         [sys.executable, '-m', 'lsvls_bringup.main', '--laps', '1.5', '--out', str(out),
-         '--quiet'], capture_output=True, text=True, timeout=900, env=os.environ)
+         '--quiet', '--sim-time'], capture_output=True, text=True, timeout=900, env=os.environ)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
     bag = next(out.glob('bag_*'))
     return out, bag, result.stdout
