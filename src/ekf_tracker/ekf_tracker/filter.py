@@ -37,9 +37,8 @@ from dataclasses import dataclass, field, replace
 import math
 from typing import Literal
 
-from filterpy.kalman import ExtendedKalmanFilter
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import chdtri
 
 from ekf_tracker import model
 from lsvls_core.config import require_positive
@@ -271,8 +270,11 @@ class WinderEkf:
         #: number of states (``EkfConfig.state_dim``)
         self.dim = self.config.state_dim
         self._biased = self.dim > model.DIM_X
-        self._kf = ExtendedKalmanFilter(dim_x=self.dim, dim_z=4) if engine == 'filterpy' \
-            else None
+        self._kf = None
+        if engine == 'filterpy':
+            # imported here: filterpy pulls in scipy.stats, 1.1 s of the node's start-up
+            from filterpy.kalman import ExtendedKalmanFilter
+            self._kf = ExtendedKalmanFilter(dim_x=self.dim, dim_z=4)
         self._fast = model.FastModel(self.config.snap_density)
         self._h_pose4 = np.eye(4)   # the pose measurement's H = [I4 0 (I4)], its pose block
         self._gates = {'pose': self._gate(4), 'markers': self._gate(9)}
@@ -398,7 +400,7 @@ class WinderEkf:
     # ------------------------------------------------------------ internals
     def _gate(self, dof: int) -> float:
         p = self.config.gate_probability
-        return math.inf if p >= 1.0 else float(chi2.ppf(p, dof))
+        return math.inf if p >= 1.0 else float(chdtri(dof, 1.0 - p))   # chi2.ppf(p, dof)
 
     def _reset_state(self) -> None:
         self._initialised = False
