@@ -15,6 +15,17 @@ winder_sim:
     # [-] real-time factor with publish_clock (2.0 = twice as fast as the wall clock), range
     # [0.01, 100], read-only
     time_scale: 1.0
+    # [-] with publish_clock: slow the simulated time down while a node falls behind it
+    # (winder_controller.pacing), up to time_scale, read-only
+    adaptive_time_scale: false
+    # [-] adaptive_time_scale: lowest real-time factor, range [0.001, 100], read-only
+    min_time_scale: 0.05
+    # [s] adaptive_time_scale: a node this far behind the simulated time (its clock and input
+    # lag on /diagnostics) slows it, range [0.001, 10], read-only
+    lag_high_s: 0.1
+    # [s] adaptive_time_scale: every node within this of the simulated time lets it speed up
+    # again, range [0, 10], read-only
+    lag_low_s: 0.05
     # [m/s] forward speed limit of the winder, range [0.01, 20], read-only
     max_speed: 1.5
     # [m/s] reverse speed limit (0 = cannot reverse), range [0, 20], read-only
