@@ -3,7 +3,7 @@
 from dataclasses import replace
 import math
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
@@ -276,10 +276,19 @@ def test_config_validation():
         SchedulerConfig(k_sigma=math.nan)
 
 
+# Starts at which the first decision left one camera (see test_first_decision_...): the
+# scheduler switched off the drivers that started awake and saw the winder, leaving the
+# incoming pair, one of which did not see it yet.
+FIRST_DECISION_STARTS = [75.0, 120.0, 165.0, 210.0, 255.0, 300.0, 345.0]
+
+
 @pytest.mark.slow
-@settings(max_examples=6, deadline=None)
+@settings(max_examples=6, deadline=None, derandomize=True)
 @given(start_deg=st.floats(0.0, 360.0), wake=st.floats(0.05, 0.5),
        policy=st.sampled_from(['footprint', 'sector']), early=st.booleans())
+@example(start_deg=75.0, wake=0.31, policy='footprint', early=True)
+@example(start_deg=300.0, wake=0.05, policy='footprint', early=False)
+@example(start_deg=298.5, wake=0.5, policy='footprint', early=False)   # found by hypothesis
 def test_coverage_holds_for_any_start_and_wake_up_delay(site, start_deg, wake, policy, early):
     route = replace(site.route, start_azimuth=math.radians(start_deg))
     moved = replace(site, route=route)
@@ -287,6 +296,37 @@ def test_coverage_holds_for_any_start_and_wake_up_delay(site, start_deg, wake, p
     result = simulate(moved, cfg, laps=1.0, wake_delay_s=wake, seed=int(start_deg))
     assert result.covered.min() >= 2
     assert compute_metrics(result).chatter == 0
+
+
+@pytest.mark.parametrize('policy', ['footprint', 'sector'])
+@pytest.mark.parametrize('start_deg', FIRST_DECISION_STARTS)
+def test_first_decision_keeps_the_cameras_that_see(site, start_deg, policy):
+    """The drivers start awake and the first estimate comes before the first decision: the
+    cameras whose frames arrived are on (their drivers are), so the handover guard keeps
+    those that see the winder until the incoming ones deliver."""
+    route = replace(site.route, start_azimuth=math.radians(start_deg))
+    moved = replace(site, route=route)
+    sched = CameraScheduler(moved, SchedulerConfig(policy=policy))
+    result = simulate(moved, laps=1.0 / route.lap_period, scheduler=sched)
+    assert result.covered.min() >= 2, result.times[np.argmin(result.covered)]
+    # frames before the first command make a camera count as on (not WAKING, no wake-up
+    # measured), and the first decision switches the others off
+    assert sched.wake_up_time(1) == SchedulerConfig().wake_up_time_s
+    assert result.enabled[0].sum() < len(site.camera_ids)
+
+
+def test_frames_before_the_first_command_count_as_an_awake_camera(site):
+    route = site.route
+    sched = CameraScheduler(site)
+    sched.update_estimate(estimate_at(route, 0.0))
+    sched.on_frame(1, 0.0, _frame(site, 1, route.state_at(0.0)))
+    sched.on_frame(7, 0.0, np.zeros((0, 3)))
+    decisions = {d.camera_id: d for d in sched.step(0.0)}
+    assert decisions[1].action is Action.KEEP and decisions[1].enabled
+    assert decisions[1].state is CameraState.AWAKE
+    assert decisions[7].action is Action.DEACTIVATE        # awake, but not needed
+    assert decisions[2].action is Action.ACTIVATE          # never sent a frame: woken
+    assert not decisions[9].enabled and decisions[9].action is Action.KEEP
 
 
 def _run_with_a_lagging_estimate(site, confirm_camera):

@@ -385,6 +385,12 @@ class CameraScheduler:
         """Decide the action of every camera at time ``t`` (s); apply and return them."""
         cfg = self.config
         self.stats.steps += 1
+        for cam in self._cams.values():
+            if not cam.known_off and not cam.enabled and cam.last_frame_t > -math.inf:
+                # frames before the first command: the driver started awake (it does by
+                # default). It is on, and the rules (handover guard included) apply to it.
+                cam.enabled = True
+                cam.first_frame_t = cam.last_frame_t
         before = {cid: c.enabled for cid, c in self._cams.items()}
         reasons: dict[int, str] = {}
         for cid, cam in self._cams.items():
