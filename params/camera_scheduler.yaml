@@ -16,7 +16,7 @@ camera_scheduler:
     use_driver_wake_up_time: true
     # [-, read-only] key of the wake-up time in the drivers' diagnostics
     wake_up_diagnostic_key: 'wake_up_time_s'
-    # [-, read-only] choose the first cameras from initial_pose (false: all awake until a fix)
+    # [-, read-only] search about initial_pose until the first fix (false: the route's start pose)
     use_initial_pose: false
     # [m, m, rad, read-only] x, y, yaw of the winder at start
     initial_pose: [0.0, 0.0, 0.0]
@@ -58,7 +58,7 @@ camera_scheduler:
     good_frame_timeout_s: 0.1
     # [px, range [0.0, 1024.0]] blob-to-predicted-marker gate (plus k_sigma sigma)
     blob_gate_px: 30.0
-    # [s, range [0.01, 60.0]] older estimates mean lost: all cameras awake
+    # [s, range [0.01, 60.0]] older estimates mean lost: search
     odom_timeout_s: 0.5
     # [m, range [0.001, 100.0]] position sigma above which the track is lost
     lost_sigma_m: 0.5
@@ -70,3 +70,9 @@ camera_scheduler:
     sector_margin_px: 10.0
     # [deg, range [0.0, 45.0]] sector policy: a working camera stays this far past its sector
     sector_hysteresis_deg: 1.0
+    # [-, range [1, 16]] cameras awake at most while searching (no fix yet or lost), at least min_cameras; the number of cameras or more wakes all
+    max_search_cameras: 4
+    # [s, range [0.01, 60.0]] a searching camera without three blobs this long (at least its horizon) makes way for the next
+    search_dwell_s: 1.0
+    # [m/s, range [0.0, 20.0]] speed bound of the winder: the search region grows at it
+    search_speed_m_s: 1.0

@@ -165,11 +165,16 @@ def test_failed_camera_is_retried_later(site):
     assert sched.failed() == []
 
 
-def test_init_wakes_everything_until_the_first_fix(site):
+def test_init_searches_the_route_start_until_the_first_fix(site):
+    """Before the first fix only the max_search_cameras (4) cameras that see the route's
+    start pose are woken (1, 2 see azimuth 0 best, then 16, 15), not all 16."""
     sched = CameraScheduler(site)
     decisions = sched.step(0.0)
-    assert all(d.action is Action.ACTIVATE and d.enabled for d in decisions)
-    assert 'no fix' in decisions[0].reason
+    woken = sorted(d.camera_id for d in decisions if d.enabled)
+    assert woken == [1, 2, 15, 16]
+    assert all(d.action is Action.ACTIVATE and 'search: init: no fix' in d.reason
+               for d in decisions if d.enabled)
+    assert sched.searching
     # first fix at 0.5 s (cameras 1, 2 see): after min_on_s the others go back to sleep
     for t in np.arange(0.5, 0.9, 0.02):
         sched.update_estimate(estimate_at(site.route, t))
@@ -177,24 +182,37 @@ def test_init_wakes_everything_until_the_first_fix(site):
             sched.on_frame(cid, t, _frame(site, cid, site.route.state_at(t)))
         sched.step(t)
     assert sorted(sched.awake()) == [1, 2]
-    assert sched.failed() == []
+    assert sched.failed() == [] and not sched.searching
+
+
+def test_max_search_cameras_at_the_number_of_cameras_wakes_all(site):
+    sched = CameraScheduler(site, SchedulerConfig(max_search_cameras=16))
+    decisions = sched.step(0.0)
+    assert all(d.action is Action.ACTIVATE and d.enabled for d in decisions)
 
 
 def test_initial_pose_chooses_the_first_cameras(site):
+    """The search starts about initial_pose (route azimuth 20 deg: cameras 1, 2 alone)."""
     x, y, _, yaw = site.route.state_at(1.0)[:4]
-    sched = CameraScheduler(site, initial_pose=(x, y, yaw))
+    sched = CameraScheduler(site, SchedulerConfig(max_search_cameras=2),
+                            initial_pose=(x, y, yaw))
     decisions = sched.step(0.0)
     assert sorted(d.camera_id for d in decisions if d.enabled) == [1, 2]
+    wide = CameraScheduler(site, initial_pose=(x, y, yaw))
+    wide.step(0.0)
+    assert {1, 2} <= set(wide.awake()) and len(wide.awake()) == 4
 
 
-def test_stale_estimate_wakes_everything(site):
+def test_stale_estimate_starts_a_bounded_search(site):
+    """Lost (no estimate for odom_timeout_s): the cameras that see the last estimate,
+    at most max_search_cameras, not all 16."""
     sched = CameraScheduler(site)
     sched.update_estimate(estimate_at(site.route, 1.0))
     sched.step(1.0)
     assert sorted(sched.awake()) == [1, 2]
     decisions = sched.step(1.0 + SchedulerConfig().odom_timeout_s + 0.1)
-    assert all(d.enabled for d in decisions)
-    assert any('lost' in d.reason for d in decisions)
+    assert {1, 2} <= set(sched.awake()) and len(sched.awake()) == 4
+    assert any('search: lost: no estimate' in d.reason for d in decisions)
 
 
 def test_no_chatter_at_a_footprint_edge(site):

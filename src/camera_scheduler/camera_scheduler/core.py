@@ -39,8 +39,19 @@ Shared rules, in order, at every ``step``:
    ``unconfirmed_failure_checks`` counts these) -- or that delivers no frame at all
    within max(``wake_timeout_s``, horizon) of its wake command, is marked FAILED and
    switched off; after ``retry_after_s`` it is ASLEEP again and may be woken.
-2. no fix yet, estimate older than ``odom_timeout_s`` or position sigma above
-   ``lost_sigma_m``: every camera that has not failed is woken (initialisation).
+2. search: no fix yet, estimate older than ``odom_timeout_s`` or position sigma
+   above ``lost_sigma_m``. The winder is somewhere in a disc about the start pose
+   (``initial_pose``, else the route's pose at t = 0) or the last estimate, of
+   radius ``k_sigma`` sigma + ``search_speed_m_s`` x the time since then. At most
+   ``max_search_cameras`` cameras (at least ``min_cameras``) are awake: those that
+   deliver frames with three blobs (*found*) and the cameras that see the place
+   their blobs give on the marker plane, else -- the cameras that delivered before
+   the loss first -- the cameras that see most of the disc (nominal clearance >=
+   ``wake_margin_px`` at its sample points, Gaussian weights; ties by the distance
+   of their view). A camera without a frame with three blobs for
+   ``search_dwell_s`` (at least its horizon) makes way for the next best one not
+   tried yet (the sweep); when all were tried the sweep starts again on the grown
+   disc. Failure checks pause.
 3. wake every camera that enters (unless it was released, see 5, or switched
    off less than ``min_off_s`` ago: hysteresis in time against estimate noise).
 4. a camera that neither stays nor enters is switched off once it has been on
@@ -66,11 +77,31 @@ import numpy as np
 
 from camera_scheduler.prediction import predict_trajectory, WinderEstimate
 from camera_scheduler.sector import derive_sector_table, SectorTable
-from camera_scheduler.visibility import blobs_match, FootprintModel
+from camera_scheduler.visibility import blobs_match, FootprintModel, pose_on_plane
 from lsvls_core.config import require_positive
 from lsvls_core.rig import Site
 
 POLICIES = ('footprint', 'sector')
+
+
+def _unit_disc(rings: int = 4) -> np.ndarray:
+    """(1 + 3 r (r + 1), 2) sample points of the unit disc: the centre first, then ``rings``
+    rings of 6 k points at radius k / rings (about evenly spread over the area).
+    """
+    pts = [np.zeros((1, 2))]
+    for k in range(1, rings + 1):
+        ang = np.arange(6 * k) * (2.0 * math.pi / (6 * k))
+        pts.append((k / rings) * np.column_stack([np.cos(ang), np.sin(ang)]))
+    return np.concatenate(pts)
+
+
+_DISC = _unit_disc()
+#: weights of the disc's samples: a Gaussian with the disc's edge at 2 sigma (the winder is
+#: more likely near the centre than at the bound)
+_DISC_WEIGHTS = np.exp(-2.0 * np.sum(_DISC ** 2, axis=1))
+_DISC_WEIGHTS /= _DISC_WEIGHTS.sum()
+#: radius (m) about a find in which the cameras that see the same place are looked for
+_PLACE_RADIUS_M = 0.3
 
 
 class Action(enum.Enum):
@@ -131,6 +162,9 @@ class SchedulerConfig:
     yaw_accel_sigma: float = 0.2
     sector_margin_px: float = 10.0
     sector_hysteresis_deg: float = 1.0
+    max_search_cameras: int = 4
+    search_dwell_s: float = 1.0
+    search_speed_m_s: float = 1.0
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -141,15 +175,16 @@ class SchedulerConfig:
             if isinstance(value, float) and not math.isfinite(value):
                 raise ValueError(f'{name} must be finite, got {value!r}')
         for name in ('horizon_step_s', 'frame_rate_hz', 'good_frame_timeout_s',
-                     'odom_timeout_s', 'lost_sigma_m'):
+                     'odom_timeout_s', 'lost_sigma_m', 'search_dwell_s'):
             require_positive('scheduler config', name, getattr(self, name))
         for name in ('wake_up_time_s', 'horizon_margin_s', 'k_sigma', 'min_on_s',
                      'min_off_s', 'wake_timeout_s',
                      'release_lookahead_s', 'handover_hold_s', 'retry_after_s', 'blob_gate_px',
-                     'accel_sigma', 'yaw_accel_sigma', 'sector_hysteresis_deg'):
+                     'accel_sigma', 'yaw_accel_sigma', 'sector_hysteresis_deg',
+                     'search_speed_m_s'):
             require_positive('scheduler config', name, getattr(self, name), allow_zero=True)
-        if self.min_cameras < 1 or self.fail_frames < 1:
-            raise ValueError('min_cameras and fail_frames must be >= 1')
+        if self.min_cameras < 1 or self.fail_frames < 1 or self.max_search_cameras < 1:
+            raise ValueError('min_cameras, fail_frames and max_search_cameras must be >= 1')
 
 
 @dataclass
@@ -171,6 +206,9 @@ class _Cam:
     wake_up_reported: float | None = None
     failures: int = 0
     activations: int = 0
+    search_since: float = -math.inf      # start of its dwell in the current search
+    tried: bool = False                  # searched its dwell without a find (this round)
+    search_blobs: np.ndarray | None = None   # blobs of its last good frame while searching
 
 
 @dataclass
@@ -190,15 +228,17 @@ class SchedulerStats:
     rejected_inputs: int = 0
     coverage_steps: int = 0
     undercovered_steps: int = 0
+    searches: int = 0                    # search episodes (start and every loss)
+    search_rounds: int = 0               # sweeps that tried every usable camera
     reasons: list[str] = field(default_factory=list)
 
 
 class CameraScheduler:
     """Sleep/wake decisions for the cameras of ``site`` (see module doc).
 
-    ``initial_pose`` (x, y, yaw) in m / rad, if given, stands for the first fix
-    (zero velocity, ``initial_sigma_m`` position sigma) until an estimate arrives;
-    without it every camera is awake until the first fix.
+    Until the first estimate the scheduler searches about the start pose:
+    ``initial_pose`` (x, y, yaw) in m / rad if given, else the route's pose at
+    t = 0, with ``initial_sigma_m`` position sigma at ``start_time`` (s).
     """
 
     def __init__(self, site: Site, config: SchedulerConfig | None = None, *,
@@ -211,18 +251,20 @@ class CameraScheduler:
         self._cams = {cid: _Cam(cid) for cid in self.camera_ids}
         self.stats = SchedulerStats()
         self.estimate: WinderEstimate | None = None
-        self._initial = False
         self._lost = True
+        self._searching = False
+        self._search_start = math.inf
         self.last_reason = 'start'
         self.sector_table: SectorTable | None = None
         if self.config.policy == 'sector':
             self.sector_table = derive_sector_table(site, margin_px=self.config.sector_margin_px)
-        if initial_pose is not None:
-            x, y, yaw = (float(v) for v in initial_pose)
-            var = initial_sigma_m ** 2
-            self.estimate = WinderEstimate(t=start_time, x=x, y=y, z=site.route.height,
-                                           yaw=yaw, covariance=np.diag([var, var, 0.01]))
-            self._initial = True
+        if initial_pose is None:
+            x, y, _, yaw = site.route.state_at(0.0)[:4]
+            initial_pose = (x, y, yaw)
+        self.start_pose = tuple(float(v) for v in initial_pose)
+        self._centres: tuple[float, np.ndarray] | None = None
+        self._start_sigma = float(initial_sigma_m)
+        self._start_time = float(start_time)
 
     # ------------------------------------------------------------------ inputs
     def update_estimate(self, estimate: WinderEstimate) -> bool:
@@ -231,7 +273,6 @@ class CameraScheduler:
             self.stats.rejected_inputs += 1
             return False
         self.estimate = estimate
-        self._initial = False
         return True
 
     def set_wake_up_time(self, camera_id: int, seconds: float) -> bool:
@@ -290,6 +331,8 @@ class CameraScheduler:
                     or arrival - cam.last_good_t > self.config.good_frame_timeout_s):
                 cam.good_since = arrival
             cam.last_good_t = max(cam.last_good_t, arrival)
+            if self.estimate is None or self._searching:
+                cam.search_blobs = blobs
         else:
             self.stats.bad_frames += 1
         return good
@@ -297,8 +340,8 @@ class CameraScheduler:
     def _frame_is_good(self, camera_id: int, t: float, blobs: np.ndarray) -> bool:
         if blobs.shape[0] < 3:
             return False
-        if self.estimate is None or self._initial:
-            return True
+        if self.estimate is None or self._searching:
+            return True            # searching: no prediction to check the blobs against
         cfg = self.config
         poses, covs = predict_trajectory(self.estimate, np.array([t - self.estimate.t]),
                                          accel_sigma=cfg.accel_sigma,
@@ -402,27 +445,29 @@ class CameraScheduler:
         est = self.estimate
         lost_reason = None
         if est is None:
-            lost_reason = 'init: no fix yet, all cameras awake'
-        elif t - est.t > cfg.odom_timeout_s and not self._initial:
-            lost_reason = f'lost: no estimate for {t - est.t:.2f} s, all cameras awake'
+            lost_reason = 'init: no fix yet'
+        elif t - est.t > cfg.odom_timeout_s:
+            lost_reason = f'lost: no estimate for {t - est.t:.2f} s'
         elif est.position_sigma > cfg.lost_sigma_m:
             lost_reason = (f'lost: position sigma {est.position_sigma:.2f} m > '
-                           f'{cfg.lost_sigma_m:.2f} m, all cameras awake')
+                           f'{cfg.lost_sigma_m:.2f} m')
 
         if lost_reason is None and self._lost:
             # leaving init/lost: cameras woken then that never delivered get a fresh
-            # wake-up deadline (their drivers may have started late)
+            # wake-up deadline (their drivers may have started late), and those the search
+            # switched off may be woken at once (min_off_s is against estimate noise)
             for cam in self._cams.values():
                 if cam.enabled and cam.first_frame_t is None:
                     cam.wake_t = t
+                if cam.t_off >= self._search_start:
+                    cam.t_off = -math.inf
         self._lost = lost_reason is not None
         if lost_reason is not None:
-            for cid, cam in self._cams.items():
+            for cam in self._cams.values():
                 cam.expect_start = None
-                if cam.failed_until is None and not cam.enabled:
-                    self._switch(cam, True, t)
-                    reasons[cid] = lost_reason
+            self._search(t, lost_reason, reasons)
         else:
+            self._searching = False
             self._decide(t, reasons)
 
         decisions = []
@@ -441,6 +486,186 @@ class CameraScheduler:
             decisions.append(Decision(cid, action, cam.enabled, self.state(cid, t), reason))
         self._count_coverage(t)
         return decisions
+
+    # ------------------------------------------------------------------ search
+    @property
+    def searching(self) -> bool:
+        """True while the last step searched (no fix yet, or lost)."""
+        return self._searching
+
+    def search_budget(self) -> int:
+        """Cameras awake at most while searching: ``max_search_cameras``, at least
+        ``min_cameras`` (a fix needs them), at most the cameras that have not failed.
+        """
+        cfg = self.config
+        usable = sum(1 for c in self._cams.values() if c.failed_until is None)
+        return min(max(cfg.max_search_cameras, cfg.min_cameras), usable)
+
+    def search_region(self, t: float) -> tuple[float, float, float, float]:
+        """(x m, y m, yaw rad, radius m) of the disc the winder is in at ``t`` (s).
+
+        About the last estimate, radius ``k_sigma`` x its position sigma +
+        ``search_speed_m_s`` x its age; before the first estimate about the start pose
+        with ``initial_sigma_m``, growing from ``start_time``.
+        """
+        cfg = self.config
+        est = self.estimate
+        if est is None:
+            x, y, yaw = self.start_pose
+            sigma, since = self._start_sigma, self._start_time
+        else:
+            x, y, yaw = est.x, est.y, est.yaw
+            sigma, since = est.position_sigma, est.t
+        radius = cfg.k_sigma * sigma + cfg.search_speed_m_s * max(t - since, 0.0)
+        return x, y, yaw, radius
+
+    def search_scores(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """How well each camera sees the search disc at ``t`` (s), columns in ``camera_ids``
+        order.
+
+        Returns (score (C,): weighted fraction of the disc's 61 sample poses whose three
+        markers are ``wake_margin_px`` inside its image, nominal clearance, the weights a
+        Gaussian with the disc's edge at 2 sigma; distance (C,) m from the disc's centre
+        to the point the camera's optical axis meets the marker plane).
+        """
+        x, y, yaw, radius = self.search_region(t)
+        return self._disc_scores(x, y, yaw, radius)
+
+    def _plane_z(self) -> float:
+        return self.site.route.height if self.estimate is None else self.estimate.z
+
+    def _disc_scores(self, x: float, y: float, yaw: float, radius: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        z = self._plane_z()
+        pts = np.array([x, y]) + radius * _DISC
+        poses = np.column_stack([pts, np.full(len(pts), z), np.full(len(pts), yaw)])
+        sees = self.model.clearance(poses) >= self.config.wake_margin_px   # (S, C)
+        distance = np.linalg.norm(self._view_centres(z) - [x, y], axis=1)
+        return _DISC_WEIGHTS @ sees, distance
+
+    def _view_centres(self, z: float) -> np.ndarray:
+        """(C, 2) where each camera's optical axis meets the plane at height ``z`` (m)
+        (the camera's own position when it does not look down at it).
+        """
+        if self._centres is None or self._centres[0] != z:
+            rows = []
+            for cam in self.site.cameras:
+                point = cam.pixel_to_plane(np.array([[cam.cx, cam.cy]]), z)[0, :2]
+                rows.append(point if np.all(np.isfinite(point)) else cam.position[:2])
+            self._centres = (z, np.array(rows))
+        return self._centres[1]
+
+    def _place_of(self, cameras: list[int], t: float) -> tuple[float, float, float]:
+        """(x, y, yaw) where ``cameras`` see the winder: the pose their last blobs give on
+        the marker plane (averaged), else the centre of their image on it.
+        """
+        z = self._plane_z()
+        poses = []
+        for cid in cameras:
+            cam = self.site.camera(cid)
+            blobs = self._cams[cid].search_blobs
+            pose = None if blobs is None else pose_on_plane(cam, blobs, z, self.site.markers)
+            if pose is None:
+                point = self._view_centres(z)[self.model.index(cid)]
+                pose = (float(point[0]), float(point[1]), self.search_region(t)[2])
+            poses.append(pose)
+        xy = np.mean([p[:2] for p in poses], axis=0)
+        yaw = math.atan2(sum(math.sin(p[2]) for p in poses), sum(math.cos(p[2]) for p in poses))
+        return float(xy[0]), float(xy[1]), yaw
+
+    def _search(self, t: float, why: str, reasons: dict[int, str]) -> None:
+        """Rule 2: wake at most ``search_budget()`` cameras where the winder can be."""
+        cfg = self.config
+        col = {cid: i for i, cid in enumerate(self.camera_ids)}
+        usable = [cid for cid in self.camera_ids if self._cams[cid].failed_until is None]
+        budget = self.search_budget()
+        if not self._searching:
+            # a new search: the cameras that delivered up to the loss are kept on first
+            self._searching = True
+            self._search_start = t
+            self.stats.searches += 1
+            for cam in self._cams.values():
+                cam.tried = False
+                cam.search_since = t
+        score, distance = self.search_scores(t)
+        ranked = sorted(usable, key=lambda c: (-score[col[c]], distance[col[c]], c))
+        found = [cid for cid in ranked if self.delivering(cid, t)]
+        want: list[int] = []
+        note: dict[int, str] = {}
+        names = ', '.join(f'camera_{c:02d}' for c in found[:budget])
+        verb = 'sees' if len(found) == 1 else 'see'
+
+        # members keep their place until their dwell (since they were switched on or last
+        # delivered a good frame, at least their horizon) ran out without a find; those
+        # that delivered before the loss first
+        members = [cid for cid in ranked if self._cams[cid].enabled and cid not in found]
+        for cid in members:
+            cam = self._cams[cid]
+            since = max(cam.search_since, cam.last_good_t)
+            if t - since >= max(cfg.search_dwell_s, self.horizon(cid)) - 1e-9:
+                cam.tried = True
+        expired = {c for c in members if self._cams[c].tried}
+        keep = [c for c in members if c not in expired]
+        keep.sort(key=lambda c: self._cams[c].last_good_t < self._cams[c].t_on)
+        if found:
+            # keep the cameras that see three blobs and wake those that see the same place
+            # (enough for min_cameras first; those awake already before others: no switching
+            # while the fix forms), then the members within their dwell
+            found = found[:budget]
+            x, y, yaw = self._place_of(found, t)
+            near, near_distance = self._disc_scores(x, y, yaw, _PLACE_RADIUS_M)
+            others = [c for c in usable if c not in found]
+            neighbours = sorted((c for c in others if near[col[c]] > 0.0),
+                                key=lambda c: (not self._cams[c].enabled, -near[col[c]],
+                                               near_distance[col[c]], c))
+            neighbours += sorted((c for c in others if c not in neighbours),
+                                 key=lambda c: (near_distance[col[c]], c))
+            n_pair = max(min(cfg.min_cameras, budget) - len(found), 0)
+            seeing = [c for c in neighbours[n_pair:] if near[col[c]] > 0.0]
+            order = found + neighbours[:n_pair] + seeing + keep
+            for cid in dict.fromkeys(order):
+                if len(want) < budget:
+                    want.append(cid)
+            for cid in want:
+                note[cid] = f'{names} {verb} three blobs at ({x:.2f}, {y:.2f}): same place'
+        else:
+            # the sweep: the best cameras not tried yet fill the budget; a new round on
+            # the grown disc when every camera was tried
+            want = keep[:budget]
+            if len(want) < budget and not any(not self._cams[c].tried and c not in want
+                                                for c in usable):
+                self.stats.search_rounds += 1
+                for cid in usable:
+                    self._cams[cid].tried = False
+            x, y, _, radius = self.search_region(t)
+            candidates = [c for c in ranked if c not in want and not self._cams[c].tried
+                          and not self._cams[c].enabled
+                          and t - self._cams[c].t_off >= cfg.min_off_s]
+            for cid in candidates[:budget - len(want)]:
+                want.append(cid)
+                note[cid] = (f'rank {ranked.index(cid) + 1} of {len(ranked)}, sees '
+                             f'{100.0 * score[col[cid]]:.0f} % of {radius:.2f} m about '
+                             f'({x:.2f}, {y:.2f})')
+        for cid in self.camera_ids:
+            cam = self._cams[cid]
+            if cam.enabled and cid not in want:
+                self._switch(cam, False, t)
+                if cam.failed_until is not None:
+                    continue
+                if cid in expired:
+                    reasons[cid] = (f'camera_{cid:02d} deactivate: search: {why}, no three '
+                                    f'blobs for {t - max(cam.search_since, cam.last_good_t):.2f}'
+                                    f' s, next cameras')
+                elif found:
+                    reasons[cid] = (f'camera_{cid:02d} deactivate: search: {why}, makes way '
+                                    f'for the cameras that see the find of {names}')
+                else:
+                    reasons[cid] = (f'camera_{cid:02d} deactivate: search: {why}, '
+                                    f'over the budget of {budget} cameras')
+            elif not cam.enabled and cid in want:
+                self._switch(cam, True, t)
+                cam.search_since = t
+                reasons[cid] = f'camera_{cid:02d} activate: search: {why}, {note.get(cid, "")}'
 
     def _estimate_confirmed(self, camera_id: int, t: float) -> bool:
         """True when another enabled camera's frames match the estimate now (a good frame
@@ -503,7 +728,7 @@ class CameraScheduler:
                     # frames arrive but none matches the prediction, and no other camera's
                     # do either: the estimate is as likely wrong as the camera (a stalled
                     # estimator extrapolating); it is not blamed. The EKF times out, the
-                    # scheduler goes 'lost' and wakes every camera.
+                    # scheduler goes 'lost' and searches, keeping this camera on first.
                     self.stats.unconfirmed_failure_checks += 1
                     continue
                 self._switch(cam, False, t)

@@ -46,7 +46,7 @@ SPECS = (
     ParamSpec('wake_up_diagnostic_key', 'wake_up_time_s',
               "key of the wake-up time in the drivers' diagnostics", read_only=True),
     ParamSpec('use_initial_pose', False,
-              'choose the first cameras from initial_pose (false: all awake until a fix)',
+              "search about initial_pose until the first fix (false: the route's start pose)",
               read_only=True),
     ParamSpec('initial_pose', [0.0, 0.0, 0.0], 'x, y, yaw of the winder at start',
               'm, m, rad', read_only=True),
@@ -91,7 +91,7 @@ SPECS = (
     ParamSpec('blob_gate_px', _C.blob_gate_px,
               'blob-to-predicted-marker gate (plus k_sigma sigma)', 'px', 0.0, 1024.0),
     ParamSpec('odom_timeout_s', _C.odom_timeout_s,
-              'older estimates mean lost: all cameras awake', 's', 0.01, 60.0),
+              'older estimates mean lost: search', 's', 0.01, 60.0),
     ParamSpec('lost_sigma_m', _C.lost_sigma_m, 'position sigma above which the track is lost',
               'm', 0.001, 100.0),
     ParamSpec('accel_sigma', _C.accel_sigma, 'unmodelled linear acceleration (1 sigma)',
@@ -104,6 +104,14 @@ SPECS = (
     ParamSpec('sector_hysteresis_deg', _C.sector_hysteresis_deg,
               'sector policy: a working camera stays this far past its sector', 'deg', 0.0,
               45.0),
+    ParamSpec('max_search_cameras', _C.max_search_cameras,
+              'cameras awake at most while searching (no fix yet or lost), at least '
+              'min_cameras; the number of cameras or more wakes all', '-', 1, 16),
+    ParamSpec('search_dwell_s', _C.search_dwell_s,
+              'a searching camera without three blobs this long (at least its horizon) '
+              'makes way for the next', 's', 0.01, 60.0),
+    ParamSpec('search_speed_m_s', _C.search_speed_m_s,
+              'speed bound of the winder: the search region grows at it', 'm/s', 0.0, 20.0),
 )
 _CONFIG_KEYS = [f for f in SchedulerConfig.__dataclass_fields__]
 
@@ -255,13 +263,18 @@ class CameraSchedulerNode(Node):
         d.set_value('frames', st.frames)
         d.set_value('good_frames', st.good_frames)
         d.set_value('rejected_inputs', st.rejected_inputs)
+        d.set_value('searching', self.core.searching)
+        d.set_value('searches', st.searches)
+        d.set_value('search_rounds', st.search_rounds)
         wake = [self.core.wake_up_time(c) for c in self.core.camera_ids]
         d.set_value('wake_up_time_max_s', max(wake))
         d.set_value('last_reason', self.core.last_reason)
         if failed:
             d.set_status(WARN, f'failed cameras: {",".join(str(c) for c in failed)}')
         elif self.core.estimate is None:
-            d.set_status(WARN, 'no fix yet: all cameras awake')
+            d.set_status(WARN, f'no fix yet: searching with {len(awake)} cameras')
+        elif self.core.searching:
+            d.set_status(WARN, f'lost: searching with {len(awake)} cameras')
         else:
             d.set_status(OK, f'{len(awake)} awake')
 

@@ -12,6 +12,13 @@ first command switches it off, as the drivers start awake (``start_enabled``).
 ``failures`` = {camera_id: t} makes a camera deliver nothing
 from ``t`` on (a killed driver), or empty frames if ``failure_mode='empty'``.
 
+The pipeline's fix, optionally: with ``fix_cameras`` > 0 an estimate exists only
+once at least that many delivering cameras have seen all three markers for
+``fix_delay_s`` without a break (triangulation and the EKF's start; none before,
+and none again after a break until it holds once more). ``estimate_gaps`` (list
+of (t0, t1) s) stop the estimate (a stalled estimator); ``blob_gaps`` hide the
+markers from every camera (empty frames, nobody sees them).
+
 Metrics (``ScheduleMetrics``): coverage is the fraction of ticks at which at
 least two *delivering* cameras (on and past their wake-up delay) see all three
 markers (ground truth, ``truth_margin_px``).
@@ -19,6 +26,7 @@ markers (ground truth, ``truth_margin_px``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 import math
 
@@ -45,6 +53,7 @@ class SimResult:
     reasons : list of (t, reason) for every change of the enable command
     wake_delay_s : the simulated wake-up delay
     failures : {camera_id: t}
+    estimated : (N,) bool, the scheduler got an estimate at the tick
     """
 
     times: np.ndarray
@@ -56,6 +65,7 @@ class SimResult:
     reasons: list[tuple[float, str]]
     wake_delay_s: float
     failures: dict[int, float]
+    estimated: np.ndarray
 
     @property
     def covered(self) -> np.ndarray:
@@ -89,7 +99,9 @@ def simulate(site: Site, config: SchedulerConfig | None = None, *, laps: float =
              yaw_noise_rad: float = 0.005, truth_margin_px: float = 0.0,
              failures: dict[int, float] | None = None, failure_mode: str = 'silent',
              initial_fix_s: float = 0.0, start_awake: bool = True, seed: int = 1,
-             scheduler: CameraScheduler | None = None) -> SimResult:
+             scheduler: CameraScheduler | None = None, fix_cameras: int = 0,
+             fix_delay_s: float = 0.0, estimate_gaps: Sequence[tuple[float, float]] = (),
+             blob_gaps: Sequence[tuple[float, float]] = ()) -> SimResult:
     """Run the scheduler on the route for ``laps`` laps (see module doc).
 
     ``scheduler`` (optional) is used instead of a new ``CameraScheduler(site, config)``,
@@ -106,24 +118,37 @@ def simulate(site: Site, config: SchedulerConfig | None = None, *, laps: float =
     enabled = np.zeros((n, len(ids)), dtype=bool)
     delivering = np.zeros_like(enabled)
     sees = np.zeros_like(enabled)
+    estimated = np.zeros(n, dtype=bool)
     t_on = {cid: -math.inf for cid in ids}
     on = {cid: start_awake for cid in ids}
     reasons: list[tuple[float, str]] = []
     decide_every = max(int(round(1.0 / (decision_rate_hz * dt))), 1)
     odom_every = max(int(round(1.0 / (odom_rate_hz * dt))), 1)
     pos_var, yaw_var = position_noise_m ** 2, yaw_noise_rad ** 2
+    fix_since = -math.inf if fix_cameras <= 0 else math.inf   # fix held since (s)
+    states = np.array([route.state_at(float(t)) for t in times]).reshape(n, 7)
+    pixels, _, front = model.project(states[:, :4])                       # all ticks at once
+    with np.errstate(invalid='ignore'):
+        inside_all = (front & (pixels[..., 0] >= truth_margin_px)
+                      & (pixels[..., 1] >= truth_margin_px)
+                      & (pixels[..., 0] <= 1024.0 - truth_margin_px)
+                      & (pixels[..., 1] <= 768.0 - truth_margin_px))        # (N, C, 3)
     for k, t in enumerate(times):
-        x, y, z, yaw, vx, vy, w = route.state_at(float(t))
-        pose = np.array([x, y, z, yaw])
-        pixels, _, front = model.project(pose[None])
-        pix = pixels[0]
-        with np.errstate(invalid='ignore'):
-            inside = (front[0] & (pix[..., 0] >= truth_margin_px)
-                      & (pix[..., 1] >= truth_margin_px)
-                      & (pix[..., 0] <= 1024.0 - truth_margin_px)
-                      & (pix[..., 1] <= 768.0 - truth_margin_px))           # (C, 3)
+        x, y, z, yaw, vx, vy, w = (float(v) for v in states[k])
+        pix = pixels[k]
+        inside = inside_all[k]
+        if any(a <= t < b for a, b in blob_gaps):
+            inside = np.zeros_like(inside)
+            inside[:] = False
         sees[k] = inside.all(axis=1)
-        if t >= initial_fix_s and k % odom_every == 0:
+        if fix_cameras > 0:
+            if k and (delivering[k - 1] & sees[k]).sum() >= fix_cameras:
+                fix_since = min(fix_since, float(t))
+            else:
+                fix_since = math.inf
+        if (t >= initial_fix_s and k % odom_every == 0 and t - fix_since >= fix_delay_s - 1e-9
+                and not any(a <= t < b for a, b in estimate_gaps)):
+            estimated[k] = True
             noise = rng.standard_normal(3) * [position_noise_m, position_noise_m, yaw_noise_rad]
             sched.update_estimate(WinderEstimate(
                 t=float(t), x=x + noise[0], y=y + noise[1], z=z, yaw=yaw + noise[2], vx=vx,
@@ -149,7 +174,7 @@ def simulate(site: Site, config: SchedulerConfig | None = None, *, laps: float =
         enabled[k] = [on[cid] for cid in ids]
     return SimResult(times=times, camera_ids=ids, enabled=enabled, delivering=delivering,
                      sees=sees, lap_period=route.lap_period, reasons=reasons,
-                     wake_delay_s=wake_delay_s, failures=failures)
+                     wake_delay_s=wake_delay_s, failures=failures, estimated=estimated)
 
 
 def on_intervals(flags: np.ndarray, times: np.ndarray) -> list[tuple[float, float]]:

@@ -11,10 +11,13 @@ marker at or behind a camera's image plane gives -inf.
 
 from __future__ import annotations
 
-from itertools import permutations
+from itertools import combinations, permutations
+import math
 
 import numpy as np
 
+from lsvls_core.camera import PinholeCamera
+from lsvls_core.markers import MarkerLayout
 from lsvls_core.rig import Site
 
 
@@ -152,3 +155,35 @@ def blobs_match(predicted: np.ndarray, sigma: np.ndarray, blobs: np.ndarray, *,
     ok = dist <= gate[:, None]
     return any(ok[0, a] and ok[1, b] and ok[2, c]
                for a, b, c in permutations(range(uv.shape[0]), 3))
+
+
+def pose_on_plane(camera: PinholeCamera, blobs: np.ndarray, plane_z: float,
+                  layout: MarkerLayout) -> tuple[float, float, float] | None:
+    """(x m, y m, yaw rad) of the winder from one camera's blobs, or None.
+
+    The markers lie in the plane z = ``plane_z``: each blob's ray meets it in one
+    point. Of the triples of those points (K <= 4 blobs) the one whose side lengths
+    are nearest the layout's is taken; its apex (opposite the shortest side, the
+    rear pair) is p3, P the midpoint of the other two. None when fewer than three
+    rays reach the plane.
+    """
+    blobs = np.asarray(blobs, dtype=float)
+    if blobs.ndim != 2 or blobs.shape[0] < 3:
+        return None
+    points = camera.pixel_to_plane(blobs[:, :2], plane_z)[:, :2]
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if points.shape[0] < 3:
+        return None
+    side = sorted(layout.pairwise_distances.values())
+    best = None
+    for triple in combinations(range(points.shape[0]), 3):
+        tri = points[list(triple)]
+        pairs = [(0, 1, 2), (0, 2, 1), (1, 2, 0)]          # (i, j, apex opposite i-j)
+        lengths = [float(np.linalg.norm(tri[i] - tri[j])) for i, j, _ in pairs]
+        cost = sum((a - b) ** 2 for a, b in zip(sorted(lengths), side))
+        if best is None or cost < best[0]:
+            i, j, apex = pairs[int(np.argmin(lengths))]
+            best = (cost, 0.5 * (tri[i] + tri[j]), tri[apex])
+    _, centre, front = best
+    yaw = math.atan2(front[1] - centre[1], front[0] - centre[0])
+    return float(centre[0]), float(centre[1]), yaw
