@@ -122,6 +122,7 @@ def test_fix_is_back_within_a_second_after_every_marker_was_hidden(tmp_path):
     # and a stock subscriber sees the odometry stop or drift while the markers are hidden
     # and come back right once they are seen again
     t, err = sub.errors_after(0.0)
-    shown = t[0] + 6.0 + 1.0 + blackout['fix_back_after_s']
-    later = (t >= shown) & (t <= shown + 2.0)
-    assert later.sum() > 100 and err[later].max() < 0.01
+    back = t[0] + blackout['hidden_s'] + blackout['duration_s'] + blackout['fix_back_after_s']
+    later = (t >= back + 0.05) & (t <= back + 2.0)
+    assert later.sum() > 100, (later.sum(), t[0], back, t[-1])
+    assert err[later].max() < 0.01, (err[later].max(), t[later][err[later].argmax()] - back)
