@@ -73,28 +73,31 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 class Progress:
     """Live view of the run: a private rclpy node subscribing odom and the awake set.
 
-    (Not the 100 Hz ground truth: on a 2-core machine every subscriber counts.)
+    (Not the 100 Hz ground truth: on a 2-core machine every subscriber counts.) With
+    ``sim_time`` its clock follows the simulator's /clock (``now()``).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, sim_time: bool = False) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.msg import Odometry
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
 
         from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
 
         self._rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node('lsvls_progress', context=self.context)
+        self.node = rclpy.create_node(
+            'lsvls_progress', context=self.context,
+            parameter_overrides=[Parameter('use_sim_time', value=sim_time)])
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.odom = None
         self.odom_count = 0
         self.odom_wall = -math.inf
-        self.odom_stamp = math.nan
         self.awake = ''
         self.statuses: dict[str, object] = {}   # newest DiagnosticStatus per name
         self.node.create_subscription(Odometry, '/winder/odom', self._on_odom, RELIABLE_QOS)
@@ -118,7 +121,10 @@ class Progress:
         self.odom = msg
         self.odom_count += 1
         self.odom_wall = time.monotonic()
-        self.odom_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    def now(self) -> float:
+        """The node's clock, s: the simulator's /clock with ``sim_time``, else system time."""
+        return self.node.get_clock().now().nanoseconds * 1e-9
 
     def _on_diagnostics(self, msg) -> None:
         for status in msg.status:
@@ -212,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
     print(f'lsvls: starting {len(graph.nodes)} nodes (ROS_DOMAIN_ID='
           f'{os.environ["ROS_DOMAIN_ID"]}, logs in {graph.log_dir})', flush=True)
     graph.start()
-    progress = Progress()
+    progress = Progress(sim_time=args.sim_time)
     cpu = CpuWindow(graph)
     code = 0
     try:
@@ -236,12 +242,12 @@ def run(args: argparse.Namespace) -> int:
         cpu.start()
         events = sorted([(at, True) for at, _ in args.blackouts]
                         + [(at + d, False) for at, d in args.blackouts])
-        sim_start = progress.odom_stamp
+        sim_start = progress.now()
 
         def run_time() -> float:
-            """Seconds of the run so far: simulated (odometry stamps) or wall."""
+            """Seconds of the run so far: simulated (the simulator's /clock) or wall."""
             if args.sim_time:
-                return progress.odom_stamp - sim_start
+                return progress.now() - sim_start
             return time.monotonic() - t_run
 
         while (elapsed := run_time()) < duration:
