@@ -50,7 +50,7 @@ ekf_tracker:
     measurement_cov_scale: 1.25
     # this many gated measurements in a row re-initialise the filter (a jump) [-], range 1 ..
     # 100000
-    max_consecutive_gated: 25
+    max_consecutive_gated: 8
     # a longer gap since the last accepted measurement re-initialises the filter [s], range 0.01
     # .. 3600.0
     max_gap_s: 1.0

@@ -37,6 +37,13 @@ PRESETS = ('paper', 'tuned')
 #: without the bias states the NEES was 21.3. ``EkfConfig.tuned()`` keeps R x 1 and no
 #: bias: its synthetic stream has white errors.
 TUNED_COV_SCALE = 1.25
+#: Gated fixes in a row before the filter restarts from their fit. A manoeuvre outside the
+#: process model (the winder accelerating again after a watchdog stop) is gated, and the
+#: restart's fit of the gated fixes is good at once: 8 (80 ms) instead of 25 brought the fix
+#: back 0.20-0.22 s instead of 1.17-1.19 s after a 1 s marker blackout (position error
+#: < 10 mm for 0.5 s; two recorded runs re-filtered offline, same RMSE and v, w errors; no
+#: change on a nominal run). docs/ekf_tracker.md, "Restarts".
+TUNED_MAX_CONSECUTIVE_GATED = 8
 TUNED_BIAS_SIGMA = (6e-4, 6e-4, 4e-4, 3e-4)   # m, m, m, rad
 TUNED_BIAS_TIME_S = 1.5
 CONFIG_SCALARS = ('process_model', 'use_measurement_covariance', 'r_marker', 'gate_probability',
@@ -78,7 +85,8 @@ def preset_config(name: str, route: CircularRoute | None = None) -> EkfConfig:
     if name == 'tuned':
         return EkfConfig.tuned(route, measurement_cov_scale=TUNED_COV_SCALE,
                                bias_sigma=TUNED_BIAS_SIGMA,
-                               bias_time_constant_s=TUNED_BIAS_TIME_S)
+                               bias_time_constant_s=TUNED_BIAS_TIME_S,
+                               max_consecutive_gated=TUNED_MAX_CONSECUTIVE_GATED)
     raise ValueError(f'unknown preset {name!r} (one of {", ".join(PRESETS)})')
 
 
