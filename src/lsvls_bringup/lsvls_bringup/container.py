@@ -7,9 +7,13 @@
 as in its own process. Nodes with ``shared_poll`` (the simulated drivers) are
 created with ``own_poll_timer=False``, polled by one shared timer, and share the
 first driver's ground-truth buffer. The container drops rclpy's default QoS
-event handlers (``lsvls_ros.runner.drop_default_event_handlers``). Ctrl-C destroys
-every node and exits 0; a node that fails to start (bad parameter or file) makes
-the container exit 2 with the reason.
+event handlers (``lsvls_ros.runner.drop_default_event_handlers``). ``--executor
+events|single`` (default ``$LSVLS_EXECUTOR``, else ``events``) picks rclpy's
+EventsExecutor, spun in slices by ``lsvls_ros.runner.spin`` (its own ``spin()`` never
+runs a callback in these wheels), or the SingleThreadedExecutor; the EventsExecutor
+takes a fraction of the CPU per message (docs/performance.md). Ctrl-C destroys every
+node and exits 0; a node that fails to start (bad parameter or file) makes the
+container exit 2 with the reason.
 """
 
 from __future__ import annotations
@@ -21,12 +25,20 @@ from pathlib import Path
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from lsvls_core.config import ConfigError
 from lsvls_ros.params import ParameterError
-from lsvls_ros.runner import drop_default_event_handlers
+from lsvls_ros.runner import (
+    DEFAULT_EXECUTOR,
+    drop_default_event_handlers,
+    EXECUTOR_ENV,
+    executor_kind,
+    EXECUTORS,
+    make_executor,
+    spin,
+)
 
 
 def load_class(path: str) -> type[Node]:
@@ -44,7 +56,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--keep-event-handlers', action='store_true',
                         help="keep rclpy's default QoS event handlers (warnings on "
                              'incompatible QoS; costs CPU)')
+    parser.add_argument('--executor', choices=EXECUTORS, default=None,
+                        help='events: rclpy.experimental.EventsExecutor (spun in slices, '
+                             'see lsvls_ros.runner.spin); single: SingleThreadedExecutor '
+                             f'(default: ${EXECUTOR_ENV}, else {DEFAULT_EXECUTOR})')
     args = parser.parse_args(argv)
+    try:
+        kind = args.executor or executor_kind()
+    except ValueError as exc:
+        parser.error(f'${EXECUTOR_ENV}: {exc}')
     specs = json.loads(args.spec.read_text())
     if not args.keep_event_handlers:
         drop_default_event_handlers()
@@ -73,15 +93,13 @@ def main(argv: list[str] | None = None) -> int:
             def poll_all() -> None:
                 for node in polled:
                     node.poll()
-            # Created before the nodes join the executor (the EventsExecutor registers
-            # a node's entities when it is added).
+            # (Before or after the nodes join the executor: creating an entity wakes the
+            # executor, both kinds then re-read the node's entities.)
             polled[0].create_timer(1.0 / args.poll_rate, poll_all)
-        # SingleThreadedExecutor: rclpy.experimental.EventsExecutor delivered no messages
-        # of the simulator's timer-driven publishers in this graph (rclpy 7.1.6).
-        executor = SingleThreadedExecutor()
+        executor = make_executor(kind)
         for node in nodes:
             executor.add_node(node)
-        executor.spin()
+        spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, ParameterError) as exc:
@@ -91,15 +109,15 @@ def main(argv: list[str] | None = None) -> int:
         if rclpy.ok():
             raise
     finally:
+        if executor is not None:  # first: it lets go of the nodes' entities
+            try:
+                executor.shutdown(timeout_sec=5.0)
+            except Exception:  # noqa: BLE001
+                pass
         for node in nodes:
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - keep destroying the others
-                pass
-        if executor is not None:
-            try:
-                executor.shutdown()
-            except Exception:  # noqa: BLE001
                 pass
         rclpy.try_shutdown()
     return code
