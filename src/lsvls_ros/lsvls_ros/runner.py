@@ -146,8 +146,10 @@ def run_node(factory: Callable[[], Node], *, executable: str, summary: str,
     Returns the process exit code: 0 on a clean stop, 2 when a parameter or a
     parameter/calibration file is bad or ``--executor`` unknown (the reason is printed
     to stderr). ``lean`` drops rclpy's default QoS event handlers (see
-    ``drop_default_event_handlers``). The executor is ``--executor events|single``
-    before any ``--ros-args``, else ``$LSVLS_EXECUTOR``, else ``DEFAULT_EXECUTOR``.
+    ``drop_default_event_handlers``). A node with a ``child_nodes`` attribute (nodes it
+    created and owns) gets those spun on the same executor. The executor is
+    ``--executor events|single`` before any ``--ros-args``, else ``$LSVLS_EXECUTOR``, else
+    ``DEFAULT_EXECUTOR``.
     """
     argv = list(sys.argv if argv is None else argv)
     if wants_help(argv):
@@ -171,6 +173,8 @@ def run_node(factory: Callable[[], Node], *, executable: str, summary: str,
         node = factory()
         executor = make_executor(kind)
         executor.add_node(node)
+        for child in getattr(node, 'child_nodes', ()):   # a host of several nodes
+            executor.add_node(child)
         spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

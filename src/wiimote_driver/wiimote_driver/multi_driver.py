@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -52,7 +51,6 @@ class MultiDriverHost(Node):
                                  f'unknown or repeated ids (rig {site.source}: '
                                  f'{", ".join(str(i) for i in site.camera_ids)})')
         self.drivers: list[WiimoteDriverNode] = []
-        executor = rclpy.get_global_executor()
         try:
             for cid in ids:
                 shared = self.drivers[0].truth_buffer if self.drivers else None
@@ -63,13 +61,17 @@ class MultiDriverHost(Node):
                                                    p['rig_file'])],
                     own_poll_timer=False, shared_truth=shared)
                 self.drivers.append(node)
-                executor.add_node(node)
         except Exception:
             self.destroy_node()
             raise
         self.create_timer(1.0 / p['poll_rate_hz'], self.poll)
         self.get_logger().info(f'{len(self.drivers)} drivers: cameras '
                                f'{", ".join(str(i) for i in ids)}')
+
+    @property
+    def child_nodes(self) -> list[WiimoteDriverNode]:
+        """The drivers: ``lsvls_ros.runner.run_node`` spins them with the host."""
+        return list(self.drivers)
 
     def poll(self) -> None:
         """Poll every driver."""
@@ -78,9 +80,7 @@ class MultiDriverHost(Node):
 
     def destroy_node(self) -> None:
         """Destroy the drivers, then the host."""
-        executor = rclpy.get_global_executor()
         for node in self.drivers:
-            executor.remove_node(node)
             node.destroy_node()
         self.drivers = []
         super().destroy_node()
