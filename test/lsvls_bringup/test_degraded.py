@@ -117,7 +117,7 @@ def test_graph_pinned_to_one_busy_core_keeps_tracking(tmp_path):
           f'{1e3 * np.sqrt(np.mean(err ** 2)):.2f} mm, max gap {1e3 * gaps.max():.0f} ms')
 
 
-def test_fix_is_back_within_a_second_after_every_marker_was_hidden(tmp_path):
+def test_fix_is_back_soon_after_every_marker_was_hidden(tmp_path):
     result, report, sub = run_main_job(tmp_path, 0.9, '--blackout', '6:1.0')
     assert len(report['blackouts']) == 1, result.stdout[-2000:]
     blackout = report['blackouts'][0]
