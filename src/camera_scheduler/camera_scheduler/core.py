@@ -83,6 +83,10 @@ from lsvls_core.rig import Site
 
 POLICIES = ('footprint', 'sector')
 
+#: s: a first ``step`` this far from ``start_time`` (or before it) means the clock changed
+#: its base since the scheduler was made; the search then starts at that step
+CLOCK_JUMP_S = 60.0
+
 
 def _unit_disc(rings: int = 4) -> np.ndarray:
     """(1 + 3 r (r + 1), 2) sample points of the unit disc: the centre first, then ``rings``
@@ -265,6 +269,7 @@ class CameraScheduler:
         self._centres: tuple[float, np.ndarray] | None = None
         self._start_sigma = float(initial_sigma_m)
         self._start_time = float(start_time)
+        self._stepped = False
 
     # ------------------------------------------------------------------ inputs
     def update_estimate(self, estimate: WinderEstimate) -> bool:
@@ -428,6 +433,12 @@ class CameraScheduler:
         """Decide the action of every camera at time ``t`` (s); apply and return them."""
         cfg = self.config
         self.stats.steps += 1
+        if not self._stepped:
+            self._stepped = True
+            if not 0.0 <= t - self._start_time <= CLOCK_JUMP_S:
+                # the clock changed base since construction (a node on use_sim_time reads 0
+                # until the first /clock): the start pose's disc grows from the first step
+                self._start_time = t
         for cam in self._cams.values():
             if not cam.known_off and not cam.enabled and cam.last_frame_t > -math.inf:
                 # frames before the first command: the driver started awake (it does by
