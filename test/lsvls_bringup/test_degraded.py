@@ -126,9 +126,9 @@ def test_fix_is_back_soon_after_every_marker_was_hidden(tmp_path):
     # goal 1.0 s (docs/results.md: 0.23-1.01 s measured); the guard allows 1.5 s
     assert blackout['fix_back_after_s'] <= 1.5, blackout
     # and a stock subscriber sees the odometry right again from then on for the hold time
-    # (FIX_HOLD_S: 0.5 s; its clock starts a few ms from the report's)
+    # (FIX_HOLD_S: 0.5 s)
     t, err = sub.errors_after(0.0)
-    back = t[0] + blackout['hidden_s'] + blackout['duration_s'] + blackout['fix_back_after_s']
+    back = blackout['shown_at_s'] + blackout['fix_back_after_s']    # the bag's clock = stamps
     later = (t >= back + 0.05) & (t <= back + FIX_HOLD_S - 0.05)
     assert later.sum() > 20, (later.sum(), t[0], back, t[-1])
     assert err[later].max() < 0.01, (err[later].max(), t[later][err[later].argmax()] - back)

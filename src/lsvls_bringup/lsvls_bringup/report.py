@@ -585,7 +585,8 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
     for hidden_t, shown_t in marker_blackouts(contents):
         after = fix_back_after(truth_all, est_all, shown_t) if has_truth else math.nan
         blackouts.append({'hidden_s': hidden_t - start if math.isfinite(start) else math.nan,
-                          'duration_s': shown_t - hidden_t, 'fix_back_after_s': after})
+                          'duration_s': shown_t - hidden_t, 'fix_back_after_s': after,
+                          'shown_at_s': shown_t})
     report = RunReport(
         bag=str(contents.path), truncated=contents.truncated, problem=contents.problem,
         duration_s=float(est.t[-1] - est.t[0]) if n else 0.0, samples=n,
