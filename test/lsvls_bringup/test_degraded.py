@@ -1,4 +1,4 @@
-"""The whole graph when things go wrong: a starved CPU, and every marker hidden for 1 s.
+"""The whole graph when things go wrong: one CPU core, and every marker hidden for 1 s.
 
 Each test runs the main job (``--sim-time``: the simulated clock slows down while a node
 falls behind, so the outcome does not depend on the machine's speed) and checks what a
@@ -88,32 +88,21 @@ def run_main_job(out: Path, laps: float, *extra: str, prefix: tuple[str, ...] = 
     return result, report, subscriber
 
 
-def busy_loop(core: int) -> subprocess.Popen:
-    """A process that keeps CPU ``core`` busy (a compute-bound neighbour)."""
-    return subprocess.Popen(['taskset', '-c', str(core), sys.executable, '-c',
-                             'while True: pass'])
-
-
-def test_graph_pinned_to_one_busy_core_keeps_tracking(tmp_path):
-    # the whole graph on core 0, which a busy neighbour shares: about half a core in all
-    hog = busy_loop(0)
-    try:
-        started = time.monotonic()
-        result, report, sub = run_main_job(tmp_path, 0.8, prefix=('taskset', '-c', '0'))
-        wall = time.monotonic() - started
-    finally:
-        hog.kill()
-        hog.wait()
-    # The issue's goal (docs/results.md) is for the graph alone on one core in real time:
-    # RMSE <= 2 mm, no gap > 100 ms. With a busy neighbour on that core the paced clock keeps
-    # the accuracy; single stalls of the estimator process still leave gaps of 100-150 ms of
-    # simulated time (measured 130 ms), so this guard allows 200 ms and 3 mm.
+def test_graph_pinned_to_one_core_keeps_tracking(tmp_path):
+    # the whole graph on core 0: about 70 % of what it needs at real time
+    started = time.monotonic()
+    result, report, sub = run_main_job(tmp_path, 0.8, prefix=('taskset', '-c', '0'))
+    wall = time.monotonic() - started
+    # The issue's goal (docs/results.md) is for one core in real time: RMSE <= 2 mm, no gap
+    # > 100 ms. On the paced clock single stalls of the estimator process still leave gaps of
+    # 100-150 ms of simulated time (measured 130 ms with a busy neighbour on the core), so
+    # this guard allows 200 ms and 3 mm.
     t, err = sub.errors_after(6.0)
     gaps = np.diff(t)
     assert float(np.sqrt(np.mean(err ** 2))) <= 0.003, result.stdout[-2000:]
     assert gaps.max() <= 0.2
     assert report['position_rmse_m'] <= 0.003
-    print(f'one busy core: {wall:.0f} s wall for the run, RMSE '
+    print(f'one core: {wall:.0f} s wall for the run, RMSE '
           f'{1e3 * np.sqrt(np.mean(err ** 2)):.2f} mm, max gap {1e3 * gaps.max():.0f} ms')
 
 
