@@ -184,3 +184,11 @@ def test_coverage_holds_from_a_search_start(site, start_deg, wake, policy, start
     assert result.covered[k0:].min() >= 2, result.times[k0 + np.argmin(result.covered[k0:])]
     assert result.enabled[result.times < wake + FIX_DELAY].sum(axis=1).max() <= 4
     assert compute_metrics(result).chatter == 0
+
+
+def test_search_metrics_sweep_runs(capsys):
+    from camera_scheduler.search_metrics import main
+    assert main(['--sweep', '--start-step', '180', '--laps', '0.05', '--wakes', '0.3',
+                 '--policies', 'footprint']) == 0
+    assert '0 of 4 runs with fewer than 2 covering cameras' in capsys.readouterr().out
+
