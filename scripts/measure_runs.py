@@ -1,17 +1,25 @@
 """Run the main job several times and summarise what docs/results.md reports.
 
-    python scripts/measure_runs.py --runs 5 [--prefix 'taskset -c 0'] [-- MAIN-JOB OPTIONS]
+    python scripts/measure_runs.py --runs 5 [--prefix 'taskset -c 0'] [--cpu-quota 0.5]
+                                   [-- MAIN-JOB OPTIONS]
 
 Each run is ``python -m lsvls_bringup.main --quiet --out OUT/run_K ...``; the summary line
 of a run gives: exit code, seconds from the start to the first /winder/odom, the accuracy
 goals (met / missed / not evaluated), position RMSE, the worst relative errors, the largest
 odometry gap in the evaluation window, the fix-back time after each --blackout, and the CPU
 line of the main job. A JSON list of the runs goes to OUT/runs.json.
+
+``--cpu-quota F`` stands in for a slower machine: every run's processes share F cores of CPU
+time per ``--cpu-period-ms`` (a CFS bandwidth limit of a cgroup made for the purpose; cgroup
+v1 ``cpu`` or v2 ``cpu.max``, root only). With ``--prefix 'taskset -c 0' --cpu-quota 0.5``
+the graph gets half of one core, as on a machine half as fast (the limit also stalls a
+process that used its share until the next period: keep the period short).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -51,19 +59,52 @@ def one_run(out: Path, prefix: list[str], extra: list[str]) -> dict:
     return row
 
 
+@contextlib.contextmanager
+def cpu_quota(fraction: float, period_ms: float):
+    """Run the body with this process (and so its children) in a CPU-limited cgroup."""
+    period_us = int(period_ms * 1000)
+    quota_us = max(int(fraction * period_us), 1000)
+    v2 = Path('/sys/fs/cgroup/cgroup.controllers').is_file()
+    root = Path('/sys/fs/cgroup') if v2 else Path('/sys/fs/cgroup/cpu')
+    group = root / f'lsvls_quota_{os.getpid()}'
+    group.mkdir()
+    try:
+        if v2:
+            (group / 'cpu.max').write_text(f'{quota_us} {period_us}')
+        else:
+            (group / 'cpu.cfs_period_us').write_text(str(period_us))
+            (group / 'cpu.cfs_quota_us').write_text(str(quota_us))
+        (group / 'cgroup.procs').write_text(str(os.getpid()))
+        yield
+    finally:
+        (root / 'cgroup.procs').write_text(str(os.getpid()))
+        for _ in range(50):
+            try:
+                group.rmdir()
+                break
+            except OSError:       # a child still exiting
+                time.sleep(0.1)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--runs', type=int, default=5)
     parser.add_argument('--out', type=Path, default=Path('out/measure'))
     parser.add_argument('--prefix', default='', help="command prefix, e.g. 'taskset -c 0'")
+    parser.add_argument('--cpu-quota', type=float, default=None,
+                        help='cores of CPU time the runs get in all (a cgroup limit; root)')
+    parser.add_argument('--cpu-period-ms', type=float, default=10.0)
     parser.add_argument('main_args', nargs='*', help='options of the main job (after --)')
     args = parser.parse_args(argv)
     rows = []
-    for k in range(args.runs):
-        row = one_run(args.out / f'run_{k + 1}', shlex.split(args.prefix), args.main_args)
-        rows.append(row)
-        print(json.dumps(row), flush=True)
+    limit = (cpu_quota(args.cpu_quota, args.cpu_period_ms) if args.cpu_quota
+             else contextlib.nullcontext())
+    with limit:
+        for k in range(args.runs):
+            row = one_run(args.out / f'run_{k + 1}', shlex.split(args.prefix), args.main_args)
+            rows.append(row)
+            print(json.dumps(row), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'runs.json').write_text(json.dumps(rows, indent=1))
     met = sum(1 for r in rows if r.get('all_goals_met'))

@@ -2,10 +2,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 import rclpy
 from rclpy.context import Context
-from visualization_msgs.msg import Marker
+from visualization_msgs.msg import Marker, MarkerArray
 
 from lsvls_bringup.visualization_node import STATE_COLOURS, VisualizationNode
 from lsvls_ros.conversions import seconds_to_stamp
+from lsvls_ros.qos import LATCHED_QOS
 
 
 def test_marker_array_colours_follow_the_awake_set_and_path_grows():
@@ -33,6 +34,29 @@ def test_marker_array_colours_follow_the_awake_set_and_path_grows():
             odom.header.stamp = seconds_to_stamp(100.0 + 0.05 * i)
             node._on_odom(odom)
         assert len(node.path.poses) == 15  # one sample per 0.1 s
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_inputs_are_read_only_while_a_viewer_subscribes():
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = VisualizationNode(context=context)
+        node._publish()
+        assert node._published and node._inputs == []   # published once, reads nothing
+        viewer = rclpy.create_node('viewer', context=context)
+        viewer.create_subscription(MarkerArray, '/lsvls/visualization', lambda m: None,
+                                   LATCHED_QOS)
+        assert node.watched()
+        node._publish()
+        assert [sub.topic for sub, _ in node._inputs] == [
+            '/winder/odom', '/camera_scheduler/active', '/winder/markers']
+        viewer.destroy_node()
+        assert not node.watched()
+        node._publish()
+        assert node._inputs == [] and node._reader.subscriptions == []
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)

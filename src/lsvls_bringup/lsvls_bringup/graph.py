@@ -137,10 +137,14 @@ BACKGROUND_NICE = 10
 
 #: Topics the main job does not record: derivable from recorded ones, and each recorded
 #: message costs the recorder and its publisher CPU (/winder/pose_measured, the pose of
-#: the recorded /winder/markers, is then not published at all: nobody reads it).
+#: the recorded /winder/markers, is then not published at all: nobody reads it; the
+#: visualisation reads its inputs only while a viewer subscribes, so recording its
+#: outputs would keep it busy; /ir_frames is what frame_sync makes of the recorded blobs,
+#: and ``offline BAG --source blobs`` makes it again).
 NOT_RECORDED = ('/rosout', '/parameter_events', '/winder/markers_true',
                 '/winder/pose_predicted', '/winder/pose_predicted_paper',
-                '/winder_sim/applied_cmd', '/winder/pose_measured')
+                '/winder_sim/applied_cmd', '/winder/pose_measured',
+                '/lsvls/visualization', '/winder/path', '/ir_frames')
 
 
 def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',

@@ -6,7 +6,9 @@ when asleep, red when failed), the designated route, and the three triangulated 
 markers; and ``/winder/path`` (nav_msgs/Path) of the estimated positions (10 Hz samples,
 the last ``path_length`` of them). Everything in the world frame ``map``. Its inputs
 (``/winder/odom``, ``/winder/markers``, ``/camera_scheduler/active``) are read in batches
-before each publish (``lsvls_ros.polled``).
+before each publish (``lsvls_ros.polled``), and only while something subscribes to one of
+its outputs: with no viewer the node publishes the MarkerArray once (latched) and then
+costs nothing; the path starts when the first viewer joins.
 """
 
 from __future__ import annotations
@@ -63,14 +65,29 @@ class VisualizationNode(Node):
         # read in batches before each publish (lsvls_ros.polled): the display changes at
         # publish_rate, so the inputs cost one wake-up per publish, not one per message
         self._reader = PolledReader(self)
-        depth = QoSProfile(depth=INPUT_QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self._inputs = (
-            (self._reader.subscribe(Odometry, '/winder/odom', depth), self._on_odom),
-            (self._reader.subscribe(DiagnosticArray, '/camera_scheduler/active', LATCHED_QOS),
-             self._on_active),
-            (self._reader.subscribe(PointCloud2, '/winder/markers', depth), self._on_markers),
-        )
+        self._inputs: list = []
+        self._published = False
         self.create_timer(1.0 / self.params['publish_rate'], self._publish)
+
+    def watched(self) -> bool:
+        """Whether anything subscribes to /lsvls/visualization or /winder/path."""
+        return self.viz_pub.get_subscription_count() + self.path_pub.get_subscription_count() > 0
+
+    def set_reading(self, on: bool) -> None:
+        """Subscribe to the inputs (``on``) or drop those subscriptions."""
+        if on and not self._inputs:
+            depth = QoSProfile(depth=INPUT_QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+            self._inputs = [
+                (self._reader.subscribe(Odometry, '/winder/odom', depth), self._on_odom),
+                (self._reader.subscribe(DiagnosticArray, '/camera_scheduler/active',
+                                        LATCHED_QOS), self._on_active),
+                (self._reader.subscribe(PointCloud2, '/winder/markers', depth),
+                 self._on_markers),
+            ]
+        elif not on and self._inputs:
+            for sub, _ in self._inputs:
+                self._reader.unsubscribe(sub)
+            self._inputs = []
 
     def read_inputs(self) -> None:
         """Apply every input message received since the last call, oldest first."""
@@ -158,7 +175,12 @@ class VisualizationNode(Node):
         return out
 
     def _publish(self) -> None:
+        watched = self.watched()
+        self.set_reading(watched)
+        if not watched and self._published:
+            return
         self.read_inputs()
+        self._published = True
         self.viz_pub.publish(self.build())
         if self.path.poses:
             self.path_pub.publish(self.path)

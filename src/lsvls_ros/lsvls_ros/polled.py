@@ -138,6 +138,11 @@ class PolledReader:
         self.subscriptions.append(sub)
         return sub
 
+    def unsubscribe(self, sub: PolledSubscription) -> None:
+        """Destroy one subscription of this reader (its queued messages are dropped)."""
+        self.subscriptions.remove(sub)
+        self.node.destroy_subscription(sub._sub)
+
     def destroy(self) -> None:
         """Destroy the hidden node and its subscriptions."""
         self.node.destroy_node()
