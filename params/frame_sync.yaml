@@ -38,6 +38,9 @@ frame_sync:
     max_uncompensated_skew: 0.002
     # frames with more blobs are malformed and dropped (Wiimote: 4)
     max_blobs: 4
+    # load shedding: a wake-up that completes more sets (a backlog of a process that fell
+    # behind) publishes only the newest this many; the others are counted as sets_shed
+    max_sets_per_wakeup: 2
     # frame_id of /ir_frames
     frame_id: map
     # least interval (s) between two warnings about dropped input

@@ -100,6 +100,57 @@ def test_frames_in_poses_and_markers_out_and_bad_input_counted(graph):
     assert 'frame_sync: synchroniser' in names
 
 
+@pytest.mark.parametrize('drain, max_sets', [(True, 1000), (False, 1000), (True, 2)])
+def test_a_backlog_of_frames_is_synchronised_in_stamp_order(drain, max_sets):
+    """A starved process finds each camera's queue full, and the EventsExecutor hands over
+    one subscription's queue at a time: the sets still get both cameras (with ``drain``
+    off, as before, one camera's stream runs ahead and the sets close without the other),
+    and only the newest ``max_sets_per_wakeup`` of them are published.
+    """
+    from rclpy.experimental import EventsExecutor
+
+    context = Context()
+    rclpy.init(context=context)
+    executor = EventsExecutor(context=context)
+    sync = FrameSyncNode(context=context, parameter_overrides=[
+        Parameter('max_age', value=30.0), Parameter('max_sets_per_wakeup', value=max_sets)])
+    probe = Node('probe', context=context)
+    sets = []
+    probe.create_subscription(PointCloud2, '/ir_frames', sets.append, RELIABLE_QOS)
+    pubs = {cid: probe.create_publisher(PolygonStamped, f'/camera_{cid:02d}/blobs', SENSOR_QOS)
+            for cid in (1, 2)}
+    if not drain:
+        sync._blob_subs = {}
+    try:
+        for n in (sync, probe):
+            executor.add_node(n)
+        assert spin_until(executor, lambda: all(p.get_subscription_count() for p in
+                                                pubs.values()), 20.0)
+        site = load_site('params/rig.yaml')
+        t0 = probe.get_clock().now().nanoseconds * 1e-9 - 5.0
+        frames = simulate(site, 0.3, 0.4, [1, 2], np.random.default_rng(1))
+        assert len(frames) == 20
+        for f in frames:     # ten frames of each camera wait in the queues (their depth)
+            pubs[f.camera_id].publish(blobs_to_polygon(
+                t0 + f.stamp, f'camera_{f.camera_id:02d}_optical', f.blobs))
+        spin_until(executor, lambda: False, 2.0)     # everything delivered
+        with_both = [m for m in sets if m.width >= 6]   # six blobs: both cameras
+        counters = sync.sync.counters
+        if not drain:
+            assert len(with_both) <= 2
+        elif max_sets == 1000:
+            assert len(with_both) >= 8 and counters['backlog_frames'] >= 10
+        else:
+            assert len(with_both) == len(sets) == 2 and counters['sets_shed'] >= 6
+            stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in sets]
+            assert stamps[-1] > t0 + 0.38          # the newest sets were kept
+    finally:
+        executor.shutdown()
+        for n in (sync, probe):
+            n.destroy_node()
+        rclpy.shutdown(context=context)
+
+
 def run_module(module, *args):
     return subprocess.run([sys.executable, '-m', module, *args], capture_output=True, text=True,
                           timeout=60)

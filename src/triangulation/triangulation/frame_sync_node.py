@@ -62,6 +62,9 @@ SPECS = (
               'extrapolated (first frame after waking) joins a set only this close to its epoch',
               's', 0.0, 0.1),
     ParamSpec('max_blobs', 4, 'frames with more blobs are dropped', '-', 1, 64),
+    ParamSpec('max_sets_per_wakeup', 2, 'a wake-up that completes more sets (a backlog) '
+              'publishes only the newest this many; the others are counted as sets_shed', '-',
+              1, 1000),
     ParamSpec('frame_id', 'map', 'frame_id of /ir_frames'),
     ParamSpec('warn_throttle', 5.0, 'least interval between two warnings about dropped input',
               's', 0.0, 3600.0),
@@ -82,6 +85,7 @@ class FrameSyncNode(Node):
         p = declare_parameters(self, SPECS)
         self.site = load_rig_parameter(p['rig_file'])
         self.frame_id = p['frame_id']
+        self.max_sets_per_wakeup = p['max_sets_per_wakeup']
         self.warn_throttle = p['warn_throttle']
         self.sync = FrameSynchroniser(
             self.site.camera_ids, period=p['period'], slop=p['slop'], max_wait=p['max_wait'],
@@ -97,11 +101,14 @@ class FrameSyncNode(Node):
         self._dropped_reported = 0
         self.pub = self.create_publisher(PointCloud2, '/ir_frames', RELIABLE_QOS)
         self._subs = []
+        #: camera id -> its blobs subscription (drained by ``on_blobs``)
+        self._blob_subs = {}
         for cam in self.site.cameras:
             cid = cam.camera_id
-            self._subs.append(self.create_subscription(
+            self._blob_subs[cid] = self.create_subscription(
                 PolygonStamped, f'/{cam.name}/blobs',
-                lambda msg, cid=cid: self.on_blobs(cid, msg), SENSOR_QOS))
+                lambda msg, cid=cid: self.on_blobs(cid, msg), SENSOR_QOS)
+            self._subs.append(self._blob_subs[cid])
             self._subs.append(self.create_subscription(
                 Bool, f'/{cam.name}/enable',
                 lambda msg, cid=cid: self.sync.set_camera_awake(cid, bool(msg.data)),
@@ -114,9 +121,45 @@ class FrameSyncNode(Node):
                                f'{self.site.source} (compensate={p["compensate"]})')
 
     def on_blobs(self, cid: int, msg: PolygonStamped) -> None:
-        """One camera frame: check its frame_id, push it, publish the completed sets."""
+        """One camera frame: push it with every frame still queued for the awake cameras,
+        in stamp order, and publish the completed sets.
+
+        A process that fell behind finds many frames of each camera queued, and the
+        executor hands over one subscription's queue at a time: pushed in that order, one
+        camera's stream would run ahead of the others' and the sets would be closed
+        without them. Taking the other queues now (their own callbacks then find them
+        empty) keeps a backlog in capture order.
+        """
         if 'set' not in self._first:
             self._first.setdefault('frame', time.monotonic() - self._started_wall)
+        frames = [(_stamp_of(msg), cid, msg)]
+        for other in self.sync.awake | {cid}:
+            sub = self._blob_subs.get(other)
+            if sub is None:
+                continue
+            with sub.handle:
+                while (got := sub.handle.take_message(PolygonStamped, False)) is not None:
+                    frames.append((_stamp_of(got[0]), other, got[0]))
+        if len(frames) > 1:
+            self.sync.counters['backlog_frames'] += len(frames) - 1
+            frames.sort(key=lambda f: f[0])
+        sets = []
+        for _, fcid, fmsg in frames:
+            sets += self._push(fcid, fmsg)
+        # load shedding: a backlog's older sets would keep the triangulator and the EKF
+        # behind; every frame still updated the clock models above
+        shed = len(sets) - self.max_sets_per_wakeup
+        if shed > 0:
+            self.sync.counters['sets_shed'] += shed
+            sets = sets[shed:]
+        for fs in sets:
+            self.pub.publish(frame_set_to_cloud(fs, self.frame_id))
+            if 'set' not in self._first:
+                self._log_start_up()
+
+    def _push(self, cid: int, msg: PolygonStamped) -> list:
+        """Check one frame's frame_id and push it; the sets it completed."""
+        sets = []
         stamp, frame_id, blobs = polygon_to_blobs(msg)
         frame_cid = camera_id_from_frame(frame_id)
         counters = self.sync.counters
@@ -131,16 +174,14 @@ class FrameSyncNode(Node):
             self.diag.lag(now - stamp)
             if now > 0.0 and 'clock' not in self._first:
                 self._first['clock'] = time.monotonic() - self._started_wall
-            for fs in self.sync.push(cid, stamp, blobs, receive_time=now):
-                self.pub.publish(frame_set_to_cloud(fs, self.frame_id))
-                if 'set' not in self._first:
-                    self._log_start_up()
+            sets = self.sync.push(cid, stamp, blobs, receive_time=now)
         dropped = sum(counters[k] for k in DROP_KEYS)
         if dropped != self._dropped:
             self._dropped = dropped
             reasons = ', '.join(f'{k}={counters[k]}' for k in DROP_KEYS if counters[k])
             self.get_logger().warning(f'dropped camera input: {reasons}',
                                       throttle_duration_sec=self.warn_throttle)
+        return sets
 
     def _log_start_up(self) -> None:
         first = self._first
@@ -169,6 +210,11 @@ class FrameSyncNode(Node):
             d.set_status(WARN, f'{fresh} inputs dropped in the last period')
         else:
             d.set_status(OK, 'ok')
+
+
+def _stamp_of(msg: PolygonStamped) -> float:
+    """header.stamp of a blobs message, s."""
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
 def main(argv: list[str] | None = None) -> int:
