@@ -54,6 +54,8 @@ camera_scheduler:
     suspect_frames: 5
     # [s, range [0.0, 60.0]] a woken camera without a frame by its wake-up time plus this is suspect
     wake_grace_s: 0.1
+    # [s, range [0.0, 10.0]] a silence every other delivering camera shares (a starved host) is not held against a camera, up to this long
+    stall_grace_s: 0.25
     # [-] a failed camera stays on while fewer than min_cameras others surely see the markers, and is woken again as last resort
     hold_failed: true
     # [s, range [0.0, 3600.0]] a failed camera may be woken again after

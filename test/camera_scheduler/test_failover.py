@@ -103,3 +103,19 @@ def test_coverage_returns_when_a_camera_comes_back(site, camera, start, length):
     back = result.times >= t1 + WAKE + 2 * DECISION
     assert result.covered[back].min() >= 2, result.times[back][np.argmin(result.covered[back])]
     assert result.covered[result.times < t0].min() >= 2
+
+
+@pytest.mark.parametrize('grace', [0.25, 0.0])
+def test_a_silence_of_every_camera_at_once_blames_none(site, grace):
+    """Every camera sends nothing from 1.9 s to 2.1 s (a starved host, not a camera): no
+    camera is suspect and none is woken as a replacement, while up to stall_grace_s of the
+    common silence is forgiven; without it the scheduler wakes replacements (more load)."""
+    cfg = SchedulerConfig(stall_grace_s=grace)
+    sched = CameraScheduler(site, cfg)
+    stall = [(cam.camera_id, 1.9, 2.1) for cam in site.cameras]
+    result = simulate(site, laps=0.2, wake_delay_s=WAKE, outages=stall, scheduler=sched)
+    replaced = _first(result.reasons, 'activate: replacement', after=1.9)
+    if grace:
+        assert sched.stats.suspects == 0 and replaced == math.inf
+    else:
+        assert sched.stats.suspects >= 1 and replaced < 2.2

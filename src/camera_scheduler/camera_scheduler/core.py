@@ -41,10 +41,13 @@ Shared rules, in order, at every ``step``:
    switched off; after ``retry_after_s`` it is ASLEEP again and may be woken. Before
    that it is *suspect* (no good frame for ``suspect_frames`` periods, or no frame by its
    wake-up time + ``wake_grace_s``): it does not count as covering in rule 6, so a
-   replacement is woken at once. With ``hold_failed`` a camera that had delivered stays on
-   (held, reported failed) while fewer than ``min_cameras`` others deliver and surely see
-   the markers, is recovered at its next good frame, and rule 6 wakes such a camera again
-   as last resort when no spare sees the markers.
+   replacement is woken at once. A silence that the other delivering cameras share is
+   the host's (a starved process), not the camera's: up to ``stall_grace_s`` of it is
+   not counted against any camera (waking more cameras would only add load). With
+   ``hold_failed`` a camera that had delivered stays on (held, reported failed) while
+   fewer than ``min_cameras`` others deliver and surely see the markers, is recovered at
+   its next good frame, and rule 6 wakes such a camera again as last resort when no spare
+   sees the markers.
 2. search: no fix yet, estimate older than ``odom_timeout_s`` or position sigma
    above ``lost_sigma_m``. The winder is somewhere in a disc about the start pose
    (``initial_pose``, else the route's pose at t = 0) or the last estimate, of
@@ -165,6 +168,7 @@ class SchedulerConfig:
     fail_frames: int = 25
     suspect_frames: int = 5
     wake_grace_s: float = 0.1
+    stall_grace_s: float = 0.25
     hold_failed: bool = True
     retry_after_s: float = 5.0
     wake_timeout_s: float = 1.0
@@ -192,7 +196,7 @@ class SchedulerConfig:
                      'odom_timeout_s', 'lost_sigma_m', 'search_dwell_s'):
             require_positive('scheduler config', name, getattr(self, name))
         for name in ('wake_up_time_s', 'horizon_margin_s', 'k_sigma', 'min_on_s',
-                     'min_off_s', 'wake_timeout_s', 'wake_grace_s',
+                     'min_off_s', 'wake_timeout_s', 'wake_grace_s', 'stall_grace_s',
                      'release_lookahead_s', 'handover_hold_s', 'retry_after_s', 'blob_gate_px',
                      'accel_sigma', 'yaw_accel_sigma', 'sector_hysteresis_deg',
                      'search_speed_m_s'):
@@ -758,9 +762,11 @@ class CameraScheduler:
 
         # 1. failure detection (footprint prediction for both policies)
         suspects: set[int] = set()
+        stalls = self._common_stalls(t)
         for cid in ids:
             cam = self._cams[cid]
             i = col[cid]
+            stall = stalls.get(cid, 0.0)
             if cam.failed_until is not None:
                 if cam.enabled:
                     self._check_held(cam, t, bool(stays[i]),
@@ -772,7 +778,7 @@ class CameraScheduler:
             if cam.enabled and cam.first_frame_t is None:
                 # still waking: suspect once past its wake-up time + wake_grace_s (a
                 # replacement is woken), failed if no frame at all within wake_timeout_s
-                waited = t - cam.wake_t
+                waited = t - stall - cam.wake_t
                 if waited >= max(cfg.wake_timeout_s, self.horizon(cid)):
                     self._fail(cam, t, False, reasons,
                                f'camera_{cid:02d} failed: no frame {waited:.2f} s after the '
@@ -793,11 +799,11 @@ class CameraScheduler:
                 continue
             if cam.expect_start is None:
                 cam.expect_start = t
-            silent = t - max(cam.expect_start, cam.last_good_t)
+            silent = t - stall - max(cam.expect_start, cam.last_good_t)
             if silent < min(cfg.suspect_frames, cfg.fail_frames) * frame_period - 1e-9:
                 cam.suspect = False
                 continue
-            delivering_frames = t - cam.last_frame_t <= silent
+            delivering_frames = t - stall - cam.last_frame_t <= silent
             if delivering_frames and not self._estimate_confirmed(cid, t):
                 # frames arrive but none matches the prediction, and no other camera's
                 # do either: the estimate is as likely wrong as the camera (a stalled
@@ -906,6 +912,23 @@ class CameraScheduler:
                     reasons[cid] = (f'camera_{cid:02d} activate: last resort, failed but '
                                     f'delivered {t - cam.last_good_t:.2f} s ago, only '
                                     f'{len(covering)} cameras cover')
+
+    def _common_stalls(self, t: float) -> dict[int, float]:
+        """Per camera id, s: how long (at most ``stall_grace_s``) every *other* delivering
+        camera has been silent too at ``t``. Nothing for a camera no other one delivers
+        beside (no evidence that the host, not the camera, stalled).
+        """
+        grace = self.config.stall_grace_s
+        arrivals = sorted(((c.last_frame_t, cid) for cid, c in self._cams.items()
+                           if c.enabled and c.first_frame_t is not None), reverse=True)
+        if len(arrivals) < 2 or grace <= 0.0:
+            return {}
+        (newest, newest_id), (second, _) = arrivals[0], arrivals[1]
+        out = {}
+        for cid in self._cams:
+            others_newest = second if cid == newest_id else newest
+            out[cid] = min(max(t - others_newest, 0.0), grace)
+        return out
 
     def _suspect(self, cam: _Cam, suspects: set[int], reasons: dict[int, str],
                  reason: str) -> None:

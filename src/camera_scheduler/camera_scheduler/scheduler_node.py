@@ -95,6 +95,9 @@ SPECS = (
     ParamSpec('wake_grace_s', _C.wake_grace_s,
               'a woken camera without a frame by its wake-up time plus this is suspect', 's',
               0.0, 60.0),
+    ParamSpec('stall_grace_s', _C.stall_grace_s,
+              'a silence every other delivering camera shares (a starved host) is not held '
+              'against a camera, up to this long', 's', 0.0, 10.0),
     ParamSpec('hold_failed', _C.hold_failed,
               'a failed camera stays on while fewer than min_cameras others surely see the '
               'markers, and is woken again as last resort'),
