@@ -135,6 +135,12 @@ SIM_RATE_HZ = 100.0
 #: the ``background`` container of the groups mode.
 BACKGROUND_NICE = 10
 
+#: CPU priority of the ``control`` container (scheduler, controller): when the CPU is
+#: short, the estimator (nice 0) comes first, since neither can act on a stale estimate.
+#: Measured with the graph on half of one core (``scripts/measure_runs.py --cpu-quota
+#: 0.5``): the estimator got 9 % of one core with control at nice 0, 13 % at nice 5.
+CONTROL_NICE = 5
+
 #: Topics the main job does not record: derivable from recorded ones, and each recorded
 #: message costs the recorder and its publisher CPU (/winder/pose_measured, the pose of
 #: the recorded /winder/markers, is then not published at all: nobody reads it; the
@@ -206,12 +212,12 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                  'camera_scheduler.scheduler_node', params_files=('camera_scheduler.yaml',),
                  parameters={**common, 'policy': scheduler_policy},
                  node_class='camera_scheduler.scheduler_node:CameraSchedulerNode',
-                 group='control'),
+                 group='control', nice=CONTROL_NICE),
         NodeSpec('winder_controller', 'winder_controller', 'winder_controller',
                  'winder_controller.controller_node', params_files=('winder_controller.yaml',),
                  parameters=dict(common),
                  node_class='winder_controller.controller_node:WinderControllerNode',
-                 group='control'),
+                 group='control', nice=CONTROL_NICE),
         NodeSpec('lsvls_visualization', 'lsvls_bringup', 'visualization',
                  'lsvls_bringup.visualization_node', parameters=dict(common),
                  node_class='lsvls_bringup.visualization_node:VisualizationNode',
