@@ -166,3 +166,13 @@ def test_pose_covariance_is_the_jacobian_sandwich(x, y, theta, seed):
         block[3 * k:3 * k + 3, 3 * k:3 * k + 3] = covs[k]
     assert np.allclose(pose_covariance(markers, covs), jac @ block @ jac.T, rtol=1e-9,
                        atol=1e-18)
+
+
+@given(st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
+    lambda q: np.linalg.norm(q) > 1e-3))
+def test_quaternion_to_matrix_is_scipys(quat):
+    from scipy.spatial.transform import Rotation
+
+    from lsvls_core.camera import quaternion_to_matrix
+    expected = Rotation.from_quat(np.array(quat) / np.linalg.norm(quat)).as_matrix()
+    np.testing.assert_allclose(quaternion_to_matrix(quat), expected, atol=1e-12)

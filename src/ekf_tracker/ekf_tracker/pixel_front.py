@@ -153,13 +153,13 @@ class PixelNoiseTracker:
     """
 
     def __init__(self, camera_ids, *, rate: float, floor: float, ceiling: float) -> None:
-        from scipy import stats
+        from scipy.special import chdtri
 
         self.rate = rate
         self.floor = floor
         self.ceiling = ceiling
         self._log_g = {int(c): 0.0 for c in camera_ids}
-        self._median = [math.nan] + [float(stats.chi2.median(d)) for d in range(1, 65)]
+        self._median = [math.nan] + [float(chdtri(d, 0.5)) for d in range(1, 65)]
 
     def scale(self, camera_id: int) -> float:
         """g_c of a camera (1 = the assumed pixel noise)."""

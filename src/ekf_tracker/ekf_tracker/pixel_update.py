@@ -41,7 +41,6 @@ import itertools
 import math
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.special import chdtri
 
 from lsvls_core.camera import PinholeCamera
@@ -217,6 +216,8 @@ def assign_blobs(predicted: np.ndarray, innovation_covs: np.ndarray, blobs_uv: n
     cost = np.full((m, k + m), big)
     cost[:, :k] = np.where(d2 <= gate, d2, big)
     cost[np.arange(m), k + np.arange(m)] = gate
+    from scipy.optimize import linear_sum_assignment  # 0.18 s of import: pixels mode only
+
     rows, cols = linear_sum_assignment(cost)
     pairs = [(int(i), int(j)) for i, j in zip(rows, cols) if j < k and d2[i, j] <= gate]
     return pairs, d2

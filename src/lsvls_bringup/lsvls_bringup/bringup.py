@@ -23,8 +23,10 @@ or file fails the same way again). Such a process, or one past the policy's limi
 in ``fatal`` and the caller ends the run. Every death is kept in ``restarts``
 (``RestartEvent``) and queued for ``take_events``. While supervising, one warm spare
 process (``lsvls_bringup.standby``) has the graph's modules imported and becomes the next
-restarted process; it is started with the graph and ``SPARE_DELAY_S`` after each use
-(its imports take about 1.3 s of CPU: not while a restarted process sets up its nodes).
+restarted process; it is started with the graph (or, with ``defer_spare``, at
+``release_spare``: the main job releases it once odometry flows) and ``SPARE_DELAY_S``
+after each use (its imports take about 1.3 s of CPU: not while a restarted process sets
+up its nodes).
 ``<log_dir>/pids.json`` maps each process name to its current PID.
 """
 
@@ -222,14 +224,19 @@ class ProcessGraph:
         """Seconds since the graph was created (the clock of ``RestartEvent``)."""
         return time.monotonic() - self._t0
 
-    def start(self, supervise: bool = False) -> None:
+    def start(self, supervise: bool = False, defer_spare: bool = False) -> None:
         """Write the merged parameter files, then start every process; with ``supervise``
-        also the supervision thread (see the module doc).
+        also the supervision thread (see the module doc). ``defer_spare``: the warm spare
+        starts only at :meth:`release_spare` (its imports then do not compete with the
+        graph's start-up for the CPU).
         """
         self._start()
         self._write_pids()
         if supervise:
-            self._spare = self._start_spare()
+            if defer_spare:
+                self._spare_due = math.inf
+            else:
+                self._spare = self._start_spare()
             self._thread = threading.Thread(target=self._supervise_loop, name='supervision',
                                             daemon=True)
             self._thread.start()
@@ -283,6 +290,10 @@ class ProcessGraph:
                     self._restart(r, event)
             if self._spare is None and now >= self._spare_due:
                 self._spare = self._start_spare()
+
+    def release_spare(self) -> None:
+        """Let the supervision thread start a deferred spare now."""
+        self._spare_due = min(self._spare_due, self.elapsed())
 
     def _write_pids(self) -> None:
         pids = {r.name: r.process.pid for r in self.running}

@@ -259,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
     print(f'lsvls: starting {len(graph.nodes)} nodes (ROS_DOMAIN_ID='
           f'{os.environ["ROS_DOMAIN_ID"]}, Fast DDS profile {profile}, logs in '
           f'{graph.log_dir})', flush=True)
-    graph.start(supervise=True)
+    graph.start(supervise=True, defer_spare=True)
     progress = Progress(sim_time=args.sim_time)
     cpu = CpuWindow(graph)
     code = 0
@@ -274,6 +274,7 @@ def run(args: argparse.Namespace) -> int:
                           f'the nodes report:\n' + '\n'.join(progress.diagnosis())
                           + f'\n  {cpu.report()}', file=sys.stderr)
                 return 1
+        graph.release_spare()   # the warm spare's imports, now that the start-up is done
         duration = args.laps * site.route.lap_period + 1.0
         print(f'lsvls: odometry flowing after {time.monotonic() - started:.1f} s; running '
               f'{args.laps:g} laps ({duration:.1f} s)', flush=True)

@@ -25,12 +25,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from lsvls_core.camera import (
     focal_lengths_from_fov,
     PinholeCamera,
     position_from_spherical,
+    quaternion_to_matrix,
     rotation_look_at,
 )
 from lsvls_core.config import (
@@ -118,7 +118,7 @@ def _parse_camera(entry: Any, defaults: dict[str, Any], source: str, index: int
                                   'orientation_xyzw'))
         if not np.linalg.norm(quat) > 1e-6:
             raise ConfigError(f'{where(source, entity, "orientation_xyzw")}: zero quaternion')
-        rotation = Rotation.from_quat(quat / np.linalg.norm(quat)).as_matrix()
+        rotation = quaternion_to_matrix(quat)
     width = as_int(entry.get('width', defaults['width']), source, entity, 'width', minimum=1)
     height = as_int(entry.get('height', defaults['height']), source, entity, 'height',
                     minimum=1)
@@ -203,6 +203,8 @@ def site_to_dict(site: Site, *, explicit: bool = False) -> dict[str, Any]:
     ``explicit``: also every camera's cx, cy, distortion, width and height (a calibrated
     file states the whole camera model).
     """
+    from scipy.spatial.transform import Rotation  # only for writing: not at every node start
+
     cams = []
     for cam in site.cameras:
         quat = Rotation.from_matrix(cam.rotation).as_quat()

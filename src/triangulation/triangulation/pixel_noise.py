@@ -41,14 +41,14 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from scipy import stats
+from scipy.special import chdtri  # scipy.stats would add 0.2 s to every estimator start
 
 from lsvls_core.config import require_positive
 
 #: px: noise of a blob centre rounded to an integer pixel, 1/sqrt(12).
 QUANTISATION_SIGMA_PX = 1.0 / math.sqrt(12.0)
 #: median(chi2(d)) for d = 0 .. 125 (index d; d = 0 unused; 64 views of a marker).
-_CHI2_MEDIAN_LIST = [math.nan] + [float(stats.chi2.median(d)) for d in range(1, 126)]
+_CHI2_MEDIAN_LIST = [math.nan] + [float(chdtri(d, 0.5)) for d in range(1, 126)]
 
 
 @dataclass(frozen=True)
