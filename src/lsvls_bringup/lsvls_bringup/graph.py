@@ -181,8 +181,10 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                 'wiimote_driver', 'wiimote_driver', 'wiimote_driver',
                 'wiimote_driver.driver_node', namespace=f'/{cam.name}',
                 params_files=('wiimote_driver.yaml',),
+                # asleep until the scheduler's first (latched) enable: 16 cameras streaming
+                # before the scheduler is up would load the start-up it has to win
                 parameters={**common, 'camera_id': cam.camera_id, 'backend': 'sim',
-                            'truth_source': 'topic'},
+                            'truth_source': 'topic', 'start_enabled': False},
                 node_class='wiimote_driver.driver_node:WiimoteDriverNode', group='cameras',
                 shared_poll=True))
     nodes += [
