@@ -7,7 +7,8 @@ Each run is ``python -m lsvls_bringup.main --quiet --out OUT/run_K ...``; the su
 of a run gives: exit code, seconds from the start to the first /winder/odom, the accuracy
 goals (met / missed / not evaluated), position RMSE, the worst relative errors, the largest
 odometry gap in the evaluation window, the fix-back time after each --blackout, and the CPU
-line of the main job. A JSON list of the runs goes to OUT/runs.json.
+line of the main job. A JSON list of the runs goes to OUT/runs.json. ``--flood
+2000:2:20`` runs ``scripts/flood.py`` (malformed blob messages) beside each run.
 
 ``--cpu-quota F`` stands in for a slower machine: every run's processes share F cores of CPU
 time per ``--cpu-period-ms`` (a CFS bandwidth limit of a cgroup made for the purpose; cgroup
@@ -29,17 +30,35 @@ import subprocess
 import sys
 import time
 
+FLOOD = Path(__file__).resolve().parent / 'flood.py'
 
-def one_run(out: Path, prefix: list[str], extra: list[str]) -> dict:
-    """One main-job run into ``out``; its numbers."""
+
+def one_run(out: Path, prefix: list[str], extra: list[str],
+            flood: tuple[float, float, float] | None = None) -> dict:
+    """One main-job run into ``out``; its numbers. ``flood`` = (rate /s, start s after the
+    first odometry, duration s) of ``scripts/flood.py`` beside the run.
+    """
     started = time.monotonic()
-    proc = subprocess.run([*prefix, sys.executable, '-m', 'lsvls_bringup.main', '--quiet',
-                           '--out', str(out), *extra], capture_output=True, text=True,
-                          env=os.environ)
+    proc = subprocess.Popen([*prefix, sys.executable, '-m', 'lsvls_bringup.main', '--quiet',
+                             '--out', str(out), *extra], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=os.environ)
+    lines, flooder = [], None
+    for line in proc.stdout:
+        lines.append(line)
+        if flood and flooder is None and 'odometry flowing after' in line:
+            rate, after, seconds = flood
+            time.sleep(after)
+            flooder = subprocess.Popen([sys.executable, str(FLOOD), '--rate', str(rate),
+                                        '--seconds', str(seconds)], stdout=subprocess.PIPE,
+                                       text=True, env=os.environ)
+    stdout, stderr = ''.join(lines), proc.stderr.read()
+    proc.wait()
     row: dict = {'code': proc.returncode, 'wall_s': round(time.monotonic() - started, 1)}
-    flowing = re.search(r'odometry flowing after ([0-9.]+) s', proc.stdout)
+    if flooder is not None:
+        row['flood'] = flooder.communicate()[0].strip()
+    flowing = re.search(r'odometry flowing after ([0-9.]+) s', stdout)
     row['first_odom_s'] = float(flowing.group(1)) if flowing else None
-    cpu = re.search(r'lsvls: (CPU over .*)', proc.stdout)
+    cpu = re.search(r'lsvls: (CPU over .*)', stdout)
     row['cpu'] = cpu.group(1) if cpu else None
     report_path = out / 'report' / 'report.json'
     if report_path.is_file():
@@ -55,7 +74,7 @@ def one_run(out: Path, prefix: list[str], extra: list[str]) -> dict:
         row['fix_back_s'] = [b.get('fix_back_after_s') for b in report.get('blackouts', [])]
         row['mean_awake'] = report.get('mean_awake')
     else:
-        row['stderr'] = proc.stderr[-1500:]
+        row['stderr'] = stderr[-1500:]
     return row
 
 
@@ -95,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--cpu-quota', type=float, default=None,
                         help='cores of CPU time the runs get in all (a cgroup limit; root)')
     parser.add_argument('--cpu-period-ms', type=float, default=10.0)
+    parser.add_argument('--flood', default='', metavar='RATE:AFTER:SECONDS',
+                        help='scripts/flood.py at RATE messages/s, AFTER s after the first '
+                             'odometry, for SECONDS s')
     parser.add_argument('main_args', nargs='*', help='options of the main job (after --)')
     args = parser.parse_args(argv)
     rows = []
@@ -102,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
              else contextlib.nullcontext())
     with limit:
         for k in range(args.runs):
-            row = one_run(args.out / f'run_{k + 1}', shlex.split(args.prefix), args.main_args)
+            flood = tuple(float(v) for v in args.flood.split(':')) if args.flood else None
+            row = one_run(args.out / f'run_{k + 1}', shlex.split(args.prefix), args.main_args,
+                          flood)
             rows.append(row)
             print(json.dumps(row), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,7 @@ in ``fatal`` and the caller ends the run. Every death is kept in ``restarts``
 process (``lsvls_bringup.standby``) has the graph's modules imported and becomes the next
 restarted process; it is started with the graph (or, with ``defer_spare``, at
 ``release_spare``: the main job releases it once odometry flows) and ``SPARE_DELAY_S``
-after each use (its imports take about 1.3 s of CPU: not while a restarted process sets
+after each use (its imports take about 0.9 s of CPU: not while a restarted process sets
 up its nodes).
 ``<log_dir>/pids.json`` maps each process name to its current PID.
 """

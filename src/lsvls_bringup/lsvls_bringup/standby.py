@@ -1,8 +1,10 @@
 """A warm spare process: imports the graph's modules ahead, then becomes a restarted process.
 
 ``python -m lsvls_bringup.standby MODULE ...`` imports rclpy and each MODULE (the node
-modules and container of the graph: about 1.3 s of a 2-core machine's time, most of what a
-restarted process needs before its nodes exist), then waits for one JSON line on stdin:
+modules and container of the graph: 0.9 s of CPU on this machine, most of what a restarted
+process needs before its nodes exist; each step is followed by a pause as long as its CPU
+time, so that the spare never takes more than half a core from the graph: 1.7 s of wall
+time), then waits for one JSON line on stdin:
 ``{"argv": ["-m", "pkg.module", ...], "log": "/path/to/process.log"}``. It then sends its
 output to the log (appended), and runs the module as ``python -m`` would, with that
 ``argv``. ``lsvls_bringup.bringup`` keeps one spare while it supervises and hands it the
@@ -26,7 +28,16 @@ import json
 import os
 import runpy
 import sys
+import time
 import warnings
+
+
+def paced(step, *args):
+    """``step(*args)``, then a sleep as long as the CPU time it took; its result."""
+    cpu = time.process_time()
+    out = step(*args)
+    time.sleep(min(time.process_time() - cpu, 1.0))
+    return out
 
 
 def warm_type_support() -> None:
@@ -76,13 +87,15 @@ def main(argv: list[str] | None = None) -> int:
     modules = sys.argv[1:] if argv is None else argv
     import rclpy  # noqa: F401 - the point is to have it imported
 
+    # each step is followed by a pause as long as its CPU time: the spare takes at most half
+    # of a core, so that on a machine with little CPU the running graph keeps the rest
     for module in modules:
-        importlib.import_module(module)
+        paced(importlib.import_module, module)
     # rclpy's logger finds its caller's module (inspect.getmodule) on every call; the first
     # call maps every loaded module's file, 0.3 s with the graph's modules: done here
-    inspect.getframeinfo(inspect.currentframe())
-    warm_type_support()
-    placeholder = join_graph()
+    paced(inspect.getframeinfo, inspect.currentframe())
+    paced(warm_type_support)
+    placeholder = paced(join_graph)
     line = sys.stdin.readline()
     if not line.strip():
         leave_graph(placeholder)
