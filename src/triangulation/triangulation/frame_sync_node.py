@@ -72,7 +72,7 @@ SPECS = (
 
 #: counters that mean input was dropped (warned about, throttled)
 DROP_KEYS = ('unknown_camera', 'bad_stamp', 'future_stamp', 'stale_stamp',
-             'non_monotonic_stamp', 'malformed_frame', 'too_many_blobs', 'invalid_blobs',
+             'non_monotonic_stamp', 'malformed_frame', 'too_many_blobs', 'invalid_frames',
              'index_collision', 'frame_id_mismatch', 'camera_not_in_rig', 'unknown_camera_id')
 
 

@@ -424,13 +424,16 @@ class FrameSynchroniser:
         if all(0.0 <= u <= width and 0.0 <= v <= height and 0.0 <= size <= max_size
                for u, v, size in rows):
             return arr, rows  # all finite (NaN fails every comparison) and in range
+        # a camera reports "no blob" by leaving a slot out, never by a NaN or an off-image
+        # value: such a message is not this camera's frame, and it must not reach the
+        # camera's clock model (a misbehaving publisher on the topic would reset it)
         with np.errstate(invalid='ignore'):
             ok = (np.isfinite(arr).all(axis=1) & (arr[:, 0] >= 0.0) & (arr[:, 0] <= self.width)
                   & (arr[:, 1] >= 0.0) & (arr[:, 1] <= self.height) & (arr[:, 2] >= 0.0)
                   & (arr[:, 2] <= self.max_size))
         self.counters['invalid_blobs'] += int(arr.shape[0] - np.count_nonzero(ok))
-        arr = arr[ok]
-        return arr, arr.tolist()
+        self.counters['invalid_frames'] += 1
+        return None
 
     def push(self, camera_id: int, stamp: float, blobs: np.ndarray,
              receive_time: float | None = None) -> list[FrameSet]:
