@@ -35,7 +35,7 @@ from ekf_tracker.pixel_front import PixelFront, PixelFrontConfig, REFUSALS
 from ekf_tracker.pixel_update import DEFAULT_PIXEL_SIGMA_PX, PixelConfig
 from ekf_tracker.presets import CONFIG_SCALARS, CONFIG_TUPLES, preset_config, PRESET_MODES
 from lsvls_ros.conversions import camera_id_from_frame, polygon_to_blobs
-from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import RELIABLE_QOS, SENSOR_QOS
 from lsvls_ros.runner import run_node
@@ -198,6 +198,7 @@ class EkfNode(Node):
             self.create_subscription(PoseWithCovarianceStamped, '/winder/pose_measured',
                                      self._on_pose, RELIABLE_QOS)
         self.diag = DiagnosticsReporter(self, 'ekf', period_s=3600.0)
+        self._warnings = ThrottledWarnings(self)
         self._timer = self.create_timer(1.0 / p['prediction_rate_hz'], self._on_timer)
         # one-shot: a measurement that came within the interval is published at its end
         self._catch_up = self.create_timer(self._min_interval_s, self._on_catch_up,
@@ -243,7 +244,7 @@ class EkfNode(Node):
 
     def _reject(self, key: str, text: str) -> None:
         self.diag.count(key)
-        self.get_logger().warning(f'rejected measurement: {text}', throttle_duration_sec=5.0)
+        self._warnings.warn('reject', lambda: f'rejected measurement: {text}')
 
     def _handle(self, outcome: str, t: float) -> None:
         if outcome in ('applied', 'replayed'):
@@ -259,8 +260,7 @@ class EkfNode(Node):
             self._last_pub = -math.inf if outcome == 'reset_time_backwards' else self._last_pub
             self.get_logger().warning(f'ekf {outcome} at t = {t:.3f} s')
         elif outcome in _WARN_OUTCOMES:
-            self.get_logger().warning(f'measurement {outcome} at t = {t:.3f} s',
-                                      throttle_duration_sec=5.0)
+            self._warnings.warn(outcome, lambda: f'measurement {outcome} at t = {t:.3f} s')
 
     # ------------------------------------------------------------ output
     def _now(self) -> float:

@@ -18,7 +18,7 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool
 
 from lsvls_ros.conversions import camera_id_from_frame, polygon_to_blobs
-from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParamSpec
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from lsvls_ros.runner import run_node
@@ -96,6 +96,7 @@ class FrameSyncNode(Node):
             drift_prior_ppm=p['drift_prior_ppm'], outlier_sigma=p['outlier_sigma'],
             max_blobs=p['max_blobs'], max_uncompensated_skew=p['max_uncompensated_skew'])
         self.diag = DiagnosticsReporter(self, 'synchroniser')
+        self._warnings = ThrottledWarnings(self)
         self.diag.counters = self.sync.counters
         self._dropped = 0
         self._dropped_reported = 0
@@ -178,9 +179,8 @@ class FrameSyncNode(Node):
         dropped = sum(counters[k] for k in DROP_KEYS)
         if dropped != self._dropped:
             self._dropped = dropped
-            reasons = ', '.join(f'{k}={counters[k]}' for k in DROP_KEYS if counters[k])
-            self.get_logger().warning(f'dropped camera input: {reasons}',
-                                      throttle_duration_sec=self.warn_throttle)
+            self._warnings.warn('drop', lambda: 'dropped camera input: ' + ', '.join(
+                f'{k}={counters[k]}' for k in DROP_KEYS if counters[k]), self.warn_throttle)
         return sets
 
     def _log_start_up(self) -> None:

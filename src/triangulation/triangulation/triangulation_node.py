@@ -18,7 +18,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from lsvls_ros.diagnostics import DiagnosticsReporter, OK, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import RELIABLE_QOS
 from lsvls_ros.runner import run_node
@@ -103,6 +103,7 @@ class TriangulatorNode(Node):
                                     floor_px=p['noise_floor_px'],
                                     ceiling_px=p['noise_ceiling_px']))
         self.diag = DiagnosticsReporter(self, 'triangulation')
+        self._warnings = ThrottledWarnings(self)
         self.diag.counters = self.tri.counters
         self._last_stamp = -float('inf')
         self._rejected_reported = 0
@@ -116,8 +117,8 @@ class TriangulatorNode(Node):
 
     def _drop(self, reason: str) -> None:
         self.tri.counters[reason] += 1
-        self.get_logger().warning(f'dropped /ir_frames set: {reason}',
-                                  throttle_duration_sec=self.warn_throttle)
+        self._warnings.warn('drop', lambda: f'dropped /ir_frames set: {reason}',
+                            self.warn_throttle)
 
     def on_frames(self, msg: PointCloud2) -> None:
         """One frame set: triangulate and publish, or count why not."""
@@ -138,9 +139,8 @@ class TriangulatorNode(Node):
         self._last_stamp = stamp
         result = self.tri.solve_observations(stamp, observations)
         if result is None:
-            self.get_logger().warning(f'no pose from set at {stamp:.3f}: '
-                                      f'{self.tri.last_reason}',
-                                      throttle_duration_sec=self.warn_throttle)
+            self._warnings.warn('no_pose', lambda: f'no pose from set at {stamp:.3f}: '
+                                f'{self.tri.last_reason}', self.warn_throttle)
             return None
         if not (np.isfinite(result.pose).all() and np.isfinite(result.pose_covariance).all()):
             return self._drop('non_finite_result')

@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
 from lsvls_ros.conversions import pose_covariance_6x6, state_from_odometry
-from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.polled import PolledReader
 from lsvls_ros.qos import RELIABLE_QOS
@@ -117,6 +117,7 @@ class WinderControllerNode(Node):
         self._odom = self._reader.subscribe(Odometry, '/winder/odom', RELIABLE_QOS)
         self.create_service(SetBool, '~/enable_winding', self._on_enable)
         self._diag = DiagnosticsReporter(self, 'route following', hardware_id='winder')
+        self._warnings = ThrottledWarnings(self)
         self._layout_label = ','.join(SIGNAL_FIELDS)
         window = max(2, round(route.lap_period * p['control_rate']))
         self._errors: deque[float] = deque(maxlen=window)
@@ -142,8 +143,8 @@ class WinderControllerNode(Node):
                                       s['yaw_rate'], variance, now):
             self._diag.count('odom_not_good')
             reason = self._core.watchdog.check(now).reason or 'non-finite odometry'
-            self.get_logger().warn(f'winder_controller: odometry refused: {reason}',
-                                   throttle_duration_sec=2.0)
+            self._warnings.warn('refused', lambda: f'winder_controller: odometry refused: '
+                                f'{reason}', 2.0)
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response
                    ) -> SetBool.Response:

@@ -34,7 +34,7 @@ from std_srvs.srv import SetBool
 
 from lsvls_core.route import CircularRoute
 from lsvls_ros.conversions import odometry_from_state, seconds_to_stamp, yaw_to_quaternion
-from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
 from lsvls_ros.runner import run_node
@@ -201,6 +201,7 @@ class WinderSimNode(Node):
         self._pub_hidden.publish(Bool(data=False))
         self.create_service(SetBool, '~/hide_markers', self._on_hide_markers)
         self._diag = DiagnosticsReporter(self, 'plant', hardware_id='winder')
+        self._warnings = ThrottledWarnings(self)
         self._arb_diag = DiagnosticsReporter(self, 'command arbitration', hardware_id='winder')
         self._helix_every = max(1, round(p['rate'] / p['helix_publish_rate']))
         self._pacer = None
@@ -289,10 +290,9 @@ class WinderSimNode(Node):
         self._arb_diag.count(f'{name}_received')
         if reason:
             self._arb_diag.count(f'{name}_rejected_{reason}')
-            self.get_logger().warn(
+            self._warnings.warn(f'reject_{name}', lambda: (
                 f'winder_sim: {self._topics[name]} message rejected ({reason}); publishers: '
-                f'{", ".join(self._mux.publishers(name)) or "(none seen yet)"}',
-                throttle_duration_sec=5.0)
+                f'{", ".join(self._mux.publishers(name)) or "(none seen yet)"}'))
 
     def _check_publishers(self, name: str) -> None:
         """Read the publishers on input ``name``'s topic from the ROS graph into the mux."""
@@ -353,8 +353,7 @@ class WinderSimNode(Node):
             if target - self._plant.time > 1.0 or target < self._plant.time:
                 # clock jump (or a stall of more than a second): re-anchor, do not integrate
                 self._diag.count('clock_jumps')
-                self.get_logger().warn('winder_sim: clock jumped; holding the state',
-                                       throttle_duration_sec=5.0)
+                self._warnings.warn('clock_jump', 'winder_sim: clock jumped; holding the state')
                 self._plant = self._reanchor(target)
                 return
         if target <= self._plant.time:
