@@ -307,8 +307,12 @@ def test_bad_inputs_are_counted_not_raised(site):
     assert not sched.on_frame(42, 0.0, np.zeros((3, 3)))
     assert not sched.on_frame(1, math.nan, np.zeros((3, 3)))
     assert not sched.on_frame(1, 0.0, np.array([[math.inf, 1.0, 1.0]] * 3))
-    assert sched.stats.rejected_inputs == 4
+    # more blobs than a Wiimote reports (every triple would be tried), pixels off the image
+    assert not sched.on_frame(1, 0.0, np.tile([[500.0, 400.0, 3.0]], (50, 1)))
+    assert not sched.on_frame(1, 0.0, np.array([[1e6, -1e6, 3.0]] * 3))
+    assert sched.stats.rejected_inputs == 6
     assert sched.estimate is None
+    assert sched.on_frame(1, 0.01, np.array([[500.0, 400.0, 3.0]] * 3))   # searching: good
 
 
 def test_config_validation():

@@ -88,6 +88,7 @@ import numpy as np
 from camera_scheduler.prediction import predict_trajectory, WinderEstimate
 from camera_scheduler.sector import derive_sector_table, SectorTable
 from camera_scheduler.visibility import blobs_match, FootprintModel, pose_on_plane
+from lsvls_core.camera import WIIMOTE_MAX_BLOBS
 from lsvls_core.config import require_positive
 from lsvls_core.rig import Site
 
@@ -274,6 +275,8 @@ class CameraScheduler:
         self.model = FootprintModel(site)
         self.camera_ids = self.model.camera_ids
         self._cams = {cid: _Cam(cid) for cid in self.camera_ids}
+        self._image_px = {cam.camera_id: np.array([cam.width, cam.height], dtype=float)
+                          for cam in site.cameras}
         self.stats = SchedulerStats()
         self.estimate: WinderEstimate | None = None
         self._lost = True
@@ -354,11 +357,18 @@ class CameraScheduler:
         cam = self._cams.get(camera_id)
         blobs = np.asarray(blobs, dtype=float)
         arrival = t if arrival_t is None else arrival_t
+        # more blobs than the camera reports (its matching tries every triple), non-finite
+        # values or pixels off the image: not this camera's frame
         if (cam is None or not math.isfinite(t) or not math.isfinite(arrival)
-                or (blobs.size and (blobs.size % 3 or not np.all(np.isfinite(blobs))))):
+                or (blobs.size and (blobs.size % 3 or blobs.size > 3 * WIIMOTE_MAX_BLOBS
+                                    or not np.all(np.isfinite(blobs))))):
             self.stats.rejected_inputs += 1
             return None
         blobs = blobs.reshape(-1, 3) if blobs.size else np.zeros((0, 3))
+        if blobs.size and not np.all((blobs[:, :2] >= 0.0)
+                                     & (blobs[:, :2] <= self._image_px[camera_id])):
+            self.stats.rejected_inputs += 1
+            return None
         return camera_id, float(t), blobs, float(arrival)
 
     def _frames_good(self, checked: list[tuple[int, float, np.ndarray, float] | None]
