@@ -123,3 +123,33 @@ def test_fix_is_back_soon_after_every_marker_was_hidden(tmp_path):
     # prediction between them: at least 25 Hz over those 0.4 s
     assert later.sum() >= 10, (later.sum(), t[0], back, t[-1])
     assert err[later].max() < 0.01, (err[later].max(), t[later][err[later].argmax()] - back)
+
+
+def test_a_flood_of_malformed_camera_messages_changes_nothing(tmp_path):
+    """scripts/flood.py beside the run: 2,000 malformed blob messages a second for 10 s on
+    the 16 cameras' topics (NaN pixels, an unknown camera, 50 blobs, stamps 100 s ahead,
+    pixels off the image). Goal (issue 16): RMSE <= 1.2 x a clean run, no odometry gap >
+    100 ms; measured in real time in docs/results.md. Here on the paced clock, guards 2 mm
+    and 300 ms (the one-core test's gap guard: a stall of the estimator can still happen).
+    """
+    flood = {}
+
+    def flood_later() -> None:
+        time.sleep(8.0)     # the nodes are up and odometry flows (1.4-2.0 s in real time)
+        flood['out'] = subprocess.run(
+            [sys.executable, str(Path(__file__).resolve().parents[2] / 'scripts' / 'flood.py'),
+             '--rate', '2000', '--seconds', '10'], capture_output=True, text=True,
+            timeout=60, env=os.environ).stdout
+    thread = threading.Thread(target=flood_later, daemon=True)
+    thread.start()
+    result, report, sub = run_main_job(tmp_path, 1.0)
+    thread.join(60.0)
+    sent = int(flood['out'].split()[1])
+    assert sent >= 15000, flood
+    t, err = sub.errors_after(6.0)
+    rmse = float(np.sqrt(np.mean(err ** 2)))
+    print(f'flood of {sent} messages: RMSE {1e3 * rmse:.2f} mm, max gap '
+          f'{1e3 * np.diff(t).max():.0f} ms')
+    assert rmse <= 0.002, result.stdout[-2000:]
+    assert np.diff(t).max() <= 0.3
+    assert report['position_rmse_m'] <= 0.002
