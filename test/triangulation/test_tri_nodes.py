@@ -99,6 +99,15 @@ def test_frames_in_poses_and_markers_out_and_bad_input_counted(graph):
     names = {s.name for d in diags for s in d.status}
     assert 'frame_sync: synchroniser' in names
 
+    def publishers_named() -> bool:
+        return any(kv.key.endswith('_publishers') and '/probe' in kv.value
+                   for d in diags for s in d.status for kv in s.values)
+    # the drops of each camera topic are counted and its publishers named
+    assert spin_until(executor, publishers_named, 5.0)
+    dropped = {kv.key: int(kv.value) for d in diags for s in d.status for kv in s.values
+               if kv.key.endswith('_dropped')}
+    assert sum(max(v for k, v in dropped.items() if k == key) for key in set(dropped)) >= 4
+
 
 @pytest.mark.parametrize('drain, max_sets', [(True, 1000), (False, 1000), (True, 2)])
 def test_a_backlog_of_frames_is_synchronised_in_stamp_order(drain, max_sets):
