@@ -18,6 +18,7 @@ from lsvls_bringup.report import (
     ACTIVE,
     evaluate,
     GROUND_TRUTH,
+    MARKERS_HIDDEN,
     ODOM,
     offline_presets_section,
     write_report,
@@ -99,7 +100,8 @@ def times(span, rate):
 
 
 def make_messages(*, truth=circle, truth_span=(0.0, 12.0), odom_span=(-0.5, 12.0), rate=50.0,
-                  noise=2e-4, nan_every=0, schedule=True, blobs=(1, 2, 3, 4), failed=None):
+                  noise=2e-4, nan_every=0, schedule=True, blobs=(1, 2, 3, 4), failed=None,
+                  odom_hole=None, hidden=None):
     """Messages of a synthetic run: truth and odometry at ``rate`` Hz (t = 1000 s + ...).
 
     The odometry is stamped 5 ms after its grid time, so that the evaluation window (6 s
@@ -114,6 +116,8 @@ def make_messages(*, truth=circle, truth_span=(0.0, 12.0), odom_span=(-0.5, 12.0
                                    odom_cdr(base + t, *truth(t))))
     if odom_span is not None:
         for i, t in enumerate(times(odom_span, rate) + 0.005):
+            if odom_hole and odom_hole[0] < t < odom_hole[1]:
+                continue
             x, y, yaw, vx, vy, w = truth(t) if truth is not None else circle(t)
             e = rng.normal(0.0, noise, 6)
             values = [x + e[0], y + e[1], yaw + e[2], vx + e[3], vy + e[4], w + e[5]]
@@ -121,6 +125,12 @@ def make_messages(*, truth=circle, truth_span=(0.0, 12.0), odom_span=(-0.5, 12.0
                 values[0] = values[4] = math.nan
             msgs.append(BagMessage(ODOM, ODOM_TYPE, int((base + t + 0.02) * 1e9),
                                    odom_cdr(base + t, *values)))
+    if hidden:     # (from, to) s: the simulator's markers blackout
+        bool_type = 'std_msgs/msg/Bool'
+        for t, value in ((hidden[0], True), (hidden[1], False)):
+            msgs.append(BagMessage(MARKERS_HIDDEN, bool_type, int((base + t) * 1e9),
+                                   TYPESTORE.serialize_cdr(T[bool_type](data=value),
+                                                           bool_type)))
     if schedule:
         for k, t in enumerate(np.arange(0.0, 12.0, 2.0)):
             awake = (1, 2) if k % 2 == 0 else (3, 4)
@@ -368,3 +378,17 @@ def test_cli_on_a_short_run_writes_a_partial_report(tmp_path):
     assert 'goals not evaluated' in result.stderr and 'Traceback' not in result.stderr
     md = (tmp_path / 'out' / 'report.md').read_text()
     assert 'only 3 /winder/odom samples in the evaluation window' in md
+
+
+@pytest.mark.parametrize('hidden, met', [(None, False), ((8.0, 8.8), True)])
+def test_a_hole_in_the_odometry_misses_the_gap_goal_unless_markers_were_hidden(site, hidden,
+                                                                               met):
+    """0.6 s without odometry at 8.2-8.8 s: the run does not pass on the samples left, unless
+    the markers were hidden then (a blackout's own gap)."""
+    contents = contents_of(make_messages(odom_hole=(8.2, 8.8), hidden=hidden))
+    report, *_ = evaluate(contents, site)
+    verdicts = {g.goal: g.met for g in report.goals}
+    goal = 'largest odometry gap <= 100 ms (outside blackouts)'
+    assert verdicts[goal] is met
+    assert report.max_odom_gap_s == pytest.approx(0.62, abs=0.03)
+    assert report.position_rmse_m < 0.005 and report.all_goals_met is met

@@ -270,6 +270,9 @@ class RunReport:
     cameras_failed: dict[int, float] = field(default_factory=dict)
     figures: list[str] = field(default_factory=list)
     max_odom_gap_s: float = math.nan
+    #: the largest gap that does not overlap a marker blackout or the
+    #: ``BLACKOUT_RECOVERY_S`` after it (a blackout's own gap is by design)
+    max_odom_gap_outside_blackouts_s: float = math.nan
     blackouts: list[dict] = field(default_factory=list)
     splits: list[str] = field(default_factory=list)
     restarts: list[dict] = field(default_factory=list)
@@ -587,6 +590,13 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
     max_gap = float(np.max(np.diff(est.t))) if n >= 2 else math.nan
     if n < 2:
         nc['largest odometry gap'] = reason_no_errors
+    gap_outside = math.nan
+    if n >= 2:
+        starts, ends = est.t[:-1], est.t[1:]
+        keep = np.ones(n - 1, dtype=bool)
+        for hidden_t, shown_t in marker_blackouts(contents):
+            keep &= ~((ends >= hidden_t) & (starts <= shown_t + BLACKOUT_RECOVERY_S))
+        gap_outside = float(np.max(ends[keep] - starts[keep])) if keep.any() else math.nan
     blackouts = []
     for hidden_t, shown_t in marker_blackouts(contents):
         after = fix_back_after(truth_all, est_all, shown_t) if has_truth else math.nan
@@ -601,7 +611,8 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
         switches=max(0, len(sched) - 1) if sched else None, latency_ms=latency,
         counts=counts, not_computed=nc, notes=notes, fatal=fatal, label=label,
         cameras_without_frames=without_frames, cameras_failed=failed,
-        max_odom_gap_s=max_gap, blackouts=blackouts,
+        max_odom_gap_s=max_gap, max_odom_gap_outside_blackouts_s=gap_outside,
+        blackouts=blackouts,
         splits=[str(path) for path in contents.splits])
     return report, truth, est, sched
 
@@ -724,6 +735,10 @@ def _figures(out: Path, site: Site, truth: Series, est: Series, sched: list
 #: Accuracy goals of the default scenario (amplitude-normalised mean relative errors, %).
 GOAL_RELATIVE_ERROR_PCT = {'x': 0.5, 'y': 0.5, 'theta': 0.5, 'v_x': 2.0, 'v_y': 2.0, 'w': 5.0}
 GOAL_POSITION_RMSE_M = 0.005
+#: s: no gap in /winder/odom longer than this in the evaluation window (outside blackouts)
+GOAL_MAX_ODOM_GAP_S = 0.1
+#: s after a marker blackout ends within which a gap counts as the blackout's own
+BLACKOUT_RECOVERY_S = 1.5
 #: Fewest samples in the evaluation window for a goal verdict (as for an ANOVA): the numbers
 #: of a shorter window are reported, the goals are "not evaluated".
 GOAL_MIN_SAMPLES = ANOVA_MIN_SAMPLES
@@ -767,6 +782,17 @@ def _goal_rows(report: RunReport) -> list[GoalResult]:
     else:
         rows.append(GoalResult('position RMSE <= 5 mm', math.nan, bound, None,
                                report.not_computed.get('position RMSE', 'not computed')))
+    # a run whose odometry stopped must not pass on the samples that are left
+    value = report.max_odom_gap_outside_blackouts_s * 1000.0
+    bound = GOAL_MAX_ODOM_GAP_S * 1000.0
+    goal = f'largest odometry gap <= {bound:.0f} ms (outside blackouts)'
+    if report.fatal:
+        rows.append(GoalResult(goal, math.nan, bound, None, report.fatal))
+    elif _finite(value):
+        rows.append(GoalResult(goal, value, bound, bool(value <= bound)))
+    else:
+        rows.append(GoalResult(goal, math.nan, bound, None, report.not_computed.get(
+            'largest odometry gap', 'fewer than two odometry samples outside blackouts')))
     return rows
 
 
