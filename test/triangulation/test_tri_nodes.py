@@ -99,14 +99,22 @@ def test_frames_in_poses_and_markers_out_and_bad_input_counted(graph):
     names = {s.name for d in diags for s in d.status}
     assert 'frame_sync: synchroniser' in names
 
+    def dropped_per_topic() -> dict[str, int]:
+        """The newest camera_NN_dropped of each topic (a total since the start)."""
+        latest = {}
+        for d in diags:
+            for st in d.status:
+                for kv in st.values:
+                    if kv.key.endswith('_dropped'):
+                        latest[kv.key] = int(kv.value)
+        return latest
+
     def publishers_named() -> bool:
         return any(kv.key.endswith('_publishers') and '/probe' in kv.value
-                   for d in diags for s in d.status for kv in s.values)
+                   for d in diags for st in d.status for kv in st.values)
     # the drops of each camera topic are counted and its publishers named
-    assert spin_until(executor, publishers_named, 5.0)
-    dropped = {kv.key: int(kv.value) for d in diags for s in d.status for kv in s.values
-               if kv.key.endswith('_dropped')}
-    assert sum(max(v for k, v in dropped.items() if k == key) for key in set(dropped)) >= 4
+    assert spin_until(executor, lambda: publishers_named()
+                      and sum(dropped_per_topic().values()) >= 4, 5.0), dropped_per_topic()
 
 
 @pytest.mark.parametrize('drain, max_sets', [(True, 1000), (False, 1000), (True, 2)])

@@ -590,15 +590,16 @@ def evaluate_series(contents: BagContents, site: Site, est_full: Series, covs: n
     max_gap = float(np.max(np.diff(est.t))) if n >= 2 else math.nan
     if n < 2:
         nc['largest odometry gap'] = reason_no_errors
+    hidden_intervals = marker_blackouts(contents)
     gap_outside = math.nan
     if n >= 2:
         starts, ends = est.t[:-1], est.t[1:]
         keep = np.ones(n - 1, dtype=bool)
-        for hidden_t, shown_t in marker_blackouts(contents):
+        for hidden_t, shown_t in hidden_intervals:
             keep &= ~((ends >= hidden_t) & (starts <= shown_t + BLACKOUT_RECOVERY_S))
         gap_outside = float(np.max(ends[keep] - starts[keep])) if keep.any() else math.nan
     blackouts = []
-    for hidden_t, shown_t in marker_blackouts(contents):
+    for hidden_t, shown_t in hidden_intervals:
         after = fix_back_after(truth_all, est_all, shown_t) if has_truth else math.nan
         blackouts.append({'hidden_s': hidden_t - start if math.isfinite(start) else math.nan,
                           'duration_s': shown_t - hidden_t, 'fix_back_after_s': after,

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool
 
-from lsvls_ros.conversions import camera_id_from_frame, polygon_to_blobs
+from lsvls_ros.conversions import camera_id_from_frame, polygon_to_blobs, stamp_to_seconds
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParamSpec
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
@@ -137,14 +137,14 @@ class FrameSyncNode(Node):
         """
         if 'set' not in self._first:
             self._first.setdefault('frame', time.monotonic() - self._started_wall)
-        frames = [(_stamp_of(msg), cid, msg)]
+        frames = [(stamp_to_seconds(msg.header.stamp), cid, msg)]
         for other in self.sync.awake | {cid}:
             sub = self._blob_subs.get(other)
             if sub is None:
                 continue
             with sub.handle:
                 while (got := sub.handle.take_message(PolygonStamped, False)) is not None:
-                    frames.append((_stamp_of(got[0]), other, got[0]))
+                    frames.append((stamp_to_seconds(got[0].header.stamp), other, got[0]))
         if len(frames) > 1:
             self.sync.counters['backlog_frames'] += len(frames) - 1
             frames.sort(key=lambda f: f[0])
@@ -230,11 +230,6 @@ class FrameSyncNode(Node):
                          + '; '.join(by_topic))
         else:
             d.set_status(OK, 'ok')
-
-
-def _stamp_of(msg: PolygonStamped) -> float:
-    """header.stamp of a blobs message, s."""
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
 def main(argv: list[str] | None = None) -> int:
