@@ -1,47 +1,50 @@
 # frame_sync (triangulation.frame_sync_node): groups the blobs of all rig cameras into
 # synchronised frame sets on /ir_frames. Times in seconds of the host (or /clock) time.
+# Rendered from the parameter table by `python -m lsvls_bringup.params_files --write`.
+
 frame_sync:
   ros__parameters:
-    # site file (params/rig.yaml format); '' = the default rig. Read-only.
+    # site file (params/rig.yaml format); '' = the default rig [-] (read-only)
     rig_file: ''
-    # nominal frame period of a camera, s (Wiimote: 100 Hz). Read-only.
-    period: 0.01
-    # a camera joins the set of epoch e when it has a frame within this many s of e
-    slop: 0.0075
-    # longest stream time (s) a set waits for an awake camera whose next frame is late
-    max_wait: 0.05
-    # longest gap (s) between two consecutive frames that are interpolated to the epoch
-    max_interp_gap: 0.035
-    # true: correct stamps by the clock model and interpolate blobs to the set epoch;
-    # false: nearest frame by raw stamp (the uncompensated baseline)
+    # nominal camera frame period [s], range [0.0001, 1.0] (read-only)
+    period_s: 0.01
+    # a camera joins a set when it has a frame this close to the epoch [s], range [0.0001, 0.1]
+    slop_s: 0.0075
+    # longest stream time a set waits for a late awake camera [s], range [0.0, 1.0]
+    max_wait_s: 0.05
+    # longest gap between two frames that are interpolated [s], range [0.0, 1.0]
+    max_interp_gap_s: 0.035
+    # correct stamps with the clock model and interpolate each camera to the set epoch (false =
+    # nearest frame, raw stamps) [-]
     compensate: true
-    # sets in which fewer cameras have blobs are not published
-    min_cameras: 2
-    # largest motion of a blob between consecutive frames of one camera, px
+    # sets with fewer cameras that have blobs are not published [-], range [1, 64]
+    min_cameras_per_set: 2
+    # largest blob motion between consecutive frames [px], range [0.0, 1000.0]
     track_gate_px: 25.0
-    # a camera silent this long (s) restarts its clock model (it slept or rebooted)
-    reset_gap: 0.5
-    # frames stamped more than this (s) ahead of the node clock are dropped
-    max_future: 0.5
-    # frames stamped more than this (s) before the node clock are dropped
-    max_age: 2.0
-    # effective number of frames in each camera's clock fit (exponential forgetting)
-    clock_window: 200.0
-    # initial guess of the stamp jitter, s (sets the outlier gate until learnt)
-    jitter_guess: 0.001
-    # one-sigma prior of a camera clock's drift, ppm
+    # a camera silent this long restarts its clock model [s], range [0.01, 100.0]
+    reset_gap_s: 0.5
+    # frames stamped further ahead of the node clock are dropped [s], range [0.0, 100.0]
+    max_future_s: 0.5
+    # frames stamped longer ago than this are dropped [s], range [0.0, 1000000.0]
+    max_age_s: 2.0
+    # effective number of frames in the clock fit [frames], range [2.0, 1000000.0]
+    clock_window_frames: 200.0
+    # initial stamp jitter (outlier gate until learnt) [s], range [1.0e-06, 0.1]
+    jitter_guess_s: 0.001
+    # one-sigma prior on a camera clock drift [ppm], range [0.0, 100000.0]
     drift_prior_ppm: 200.0
-    # stamps further than this many jitter sigmas from the clock line stay out of the fit
+    # stamps further from the clock line than this many jitter sigmas stay out of the fit [-],
+    # range [1.0, 100.0]
     outlier_sigma: 4.0
-    # with compensate, a frame that can be neither interpolated nor extrapolated to the
-    # epoch (a camera's first frame after waking) joins the set only within this many s
-    max_uncompensated_skew: 0.002
-    # frames with more blobs are malformed and dropped (Wiimote: 4)
+    # a frame that can be neither interpolated nor extrapolated (first frame after waking) joins
+    # a set only this close to its epoch [s], range [0.0, 0.1]
+    max_uncompensated_skew_s: 0.002
+    # frames with more blobs are dropped [-], range [1, 64]
     max_blobs: 4
-    # load shedding: a wake-up that completes more sets (a backlog of a process that fell
-    # behind) publishes only the newest this many; the others are counted as sets_shed
+    # a wake-up that completes more sets (a backlog) publishes only the newest this many; the
+    # others are counted as sets_shed [-], range [1, 1000]
     max_sets_per_wakeup: 2
-    # frame_id of /ir_frames
-    frame_id: map
-    # least interval (s) between two warnings about dropped input
-    warn_throttle: 5.0
+    # frame_id of /ir_frames [-]
+    frame_id: 'map'
+    # least interval between two warnings about dropped input [s], range [0.0, 3600.0]
+    warn_throttle_s: 5.0

@@ -5,8 +5,8 @@ import pytest
 
 from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.prediction import WinderEstimate
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 
 @pytest.fixture(scope='module')

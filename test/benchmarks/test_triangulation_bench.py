@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'triangulation'))
 from synth import ring_site, simulate  # noqa: E402
 
 from triangulation.sync import FrameSynchroniser  # noqa: E402
-from triangulation.triangulate import Triangulator  # noqa: E402
+from triangulation.triangulate import Triangulator, TriangulatorConfig  # noqa: E402
 
 CASES = {
     # name: (site, camera ids, start s, stop s, triangulator kwargs)
@@ -35,7 +35,7 @@ def test_sync_and_triangulation_per_set(benchmark, case):
     which, ids, start, stop, kwargs = CASES[case]
     site = load_site('params/rig.yaml') if which == 'rig' else ring_site(8)
     frames = simulate(site, start, stop, ids, np.random.default_rng(0))
-    tri = Triangulator(site, **kwargs)
+    tri = Triangulator(site, TriangulatorConfig(**kwargs))
     stream = [(f.camera_id, f.stamp, f.blobs) for f in frames]
 
     def process():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 from wiimote_driver import hid_protocol as hp
 from wiimote_driver.fake_wiimote import FakeWiimote
 from wiimote_driver.hid_backend import HidWiimote

@@ -10,8 +10,8 @@ import pytest
 
 from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.simulation import simulate
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 WAKE = 0.3          # simulated wake-up delay, s
 DECISION = 1 / 50   # simulator decision period, s

@@ -18,10 +18,10 @@ import yaml
 
 from camera_scheduler.conversions import parse_active_message
 from camera_scheduler.visibility import FootprintModel
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
 from lsvls_ros.conversions import blobs_to_polygon, odometry_from_state
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
-from lsvls_ros.site import default_rig_file
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -201,14 +201,3 @@ def test_parameters_change_at_run_time_and_are_validated():
             node.destroy_node()
     finally:
         rclpy.shutdown()
-
-
-def test_params_file_lists_every_parameter_with_its_default():
-    from camera_scheduler.scheduler_node import SPECS
-    from lsvls_ros.site import params_dir
-    data = yaml.safe_load((params_dir() / 'camera_scheduler.yaml').read_text())
-    values = data['camera_scheduler']['ros__parameters']
-    assert set(values) == {s.name for s in SPECS}
-    for spec in SPECS:
-        assert values[spec.name] == spec.default, spec.name
-        assert type(values[spec.name]) is type(spec.default), spec.name

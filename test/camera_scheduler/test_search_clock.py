@@ -1,8 +1,8 @@
 """The search's start disc when the scheduler's clock changes base before its first step."""
 
 from camera_scheduler.core import CameraScheduler
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 
 def test_the_start_disc_grows_from_the_first_step_when_the_clock_changed_base():

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from ekf_tracker import model
-from ekf_tracker.conversions import twist_and_covariance
 from ekf_tracker.filter import EkfConfig, WinderEkf
+from ekf_tracker.odometry import twist_and_covariance
 from lsvls_core.markers import MarkerLayout, rotation_z
 from lsvls_core.route import CircularRoute
 

@@ -12,9 +12,9 @@ from ekf_tracker.conversions import (
     odometry_from_filter,
     pose_from_msg,
     pose_msg_from_state,
-    twist_and_covariance,
 )
 from ekf_tracker.filter import EkfConfig, WinderEkf
+from ekf_tracker.odometry import twist_and_covariance
 from ekf_tracker.prediction import extrapolate_unicycle
 from lsvls_core.route import CircularRoute
 from lsvls_ros.conversions import state_from_odometry

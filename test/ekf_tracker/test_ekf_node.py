@@ -20,8 +20,9 @@ from sensor_msgs.msg import PointCloud2
 
 from ekf_tracker import synthetic as syn
 from ekf_tracker.conversions import cloud_from_markers
-from ekf_tracker.ekf_node import EkfNode, SPECS
-from ekf_tracker.presets import preset_values, render
+from ekf_tracker.ekf_node import EkfNode
+from ekf_tracker.params import EKF_SPECS as SPECS
+from ekf_tracker.params import preset_values
 from lsvls_core.route import CircularRoute
 from lsvls_ros.conversions import seconds_to_stamp, state_from_odometry, yaw_to_quaternion
 from lsvls_ros.params import ParameterError
@@ -34,11 +35,6 @@ MARKERS = [Parameter('measurement_mode', value='markers')]
 
 
 # ------------------------------------------------------------------ parameter files
-@pytest.mark.parametrize('name', ['ekf_tracker', 'ekf_tuned', 'ekf_paper'])
-def test_shipped_parameter_files_are_the_rendered_presets(name):
-    assert (PARAMS / f'{name}.yaml').read_text() == render(name)
-
-
 @contextmanager
 def ekf_in_context(args=(), overrides=()):
     context = Context()
@@ -68,11 +64,11 @@ def test_parameter_files_load_into_the_node(name, preset):
             value = node.get_parameter(spec.name).value
             want = expected[spec.name]
             if isinstance(want, list):
-                assert np.allclose(value, want, rtol=1e-6), spec.name
+                assert value == want, spec.name
             elif isinstance(want, (str, bool)):
                 assert value == want, spec.name
             else:
-                assert value == pytest.approx(want, rel=1e-6), spec.name
+                assert value == want, spec.name   # exact: the file holds the double
         cfg = node.ekf.config
         assert cfg.process_model == ('per_step' if preset == 'paper' else 'white_snap')
         assert cfg.use_measurement_covariance == (preset == 'tuned')
@@ -349,7 +345,7 @@ def test_pixels_mode_tracks_two_simulated_cameras_from_a_separate_process():
     from lsvls_core.rig import load_site
     from lsvls_ros.conversions import blobs_to_polygon
     from lsvls_ros.qos import SENSOR_QOS
-    from wiimote_driver.sim_backend import REALISM_OFF, ScriptedTruth, SimParams, SimulatedWiimote
+    from wiimote_driver.sim_backend import ScriptedTruth, SimParams, SimulatedWiimote
 
     site = load_site(PARAMS / 'rig.yaml')
     with node_process('ekf_tracker.ekf_node', params={'measurement_mode': 'pixels'}) as proc:
@@ -366,7 +362,7 @@ def test_pixels_mode_tracks_two_simulated_cameras_from_a_separate_process():
             assert spin_until(executor, lambda: all(p.get_subscription_count()
                                                     for p in pubs.values()), 30.0)
             truth = ScriptedTruth(site.route, site.markers)
-            cams = [SimulatedWiimote(c, truth, SimParams(**REALISM_OFF), seed=5)
+            cams = [SimulatedWiimote(c, truth, SimParams(), seed=5)
                     for c in site.cameras if c.camera_id in (1, 2)]
             t0 = time.time()
             end = time.monotonic() + 3.0

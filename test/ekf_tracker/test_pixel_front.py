@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @lru_cache(maxsize=1)
 def setup():
-    from lsvls_bringup.offline import ekf_config
+    from lsvls_bringup.core_configs import ekf_config
 
     site = load_site(ROOT / 'params' / 'rig.yaml')
     config = ekf_config(site, 'tuned', ROOT / 'params', mode='pixels')
@@ -96,12 +96,12 @@ def test_any_frame_gives_an_outcome_and_never_raises(cid, stamp, receive, blobs)
 def test_two_simulated_cameras_start_and_track_the_winder():
     """Cameras 1 and 2 (both see the start of the route), 3 s of the shipped camera model:
     the filter starts from one-camera poses and tracks to a few millimetres."""
-    from wiimote_driver.sim_backend import REALISM_OFF, ScriptedTruth, SimParams, SimulatedWiimote
+    from wiimote_driver.sim_backend import ScriptedTruth, SimParams, SimulatedWiimote
 
     site, _ = setup()
     front = make_front(offsets_settle_s=0.5)
     truth = ScriptedTruth(site.route, site.markers)
-    cams = [SimulatedWiimote(c, truth, SimParams(**REALISM_OFF), seed=3)
+    cams = [SimulatedWiimote(c, truth, SimParams(), seed=3)
             for c in site.cameras if c.camera_id in (1, 2)]
     outcomes, errors = [], []
     for step in range(1, 301):

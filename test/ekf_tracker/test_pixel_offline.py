@@ -17,7 +17,7 @@ BURN_IN_S = 3.0
 
 @lru_cache(maxsize=1)
 def setup():
-    from lsvls_bringup.offline import ekf_config
+    from lsvls_bringup.core_configs import ekf_config
 
     site = load_site(ROOT / 'params' / 'rig.yaml')
     return site, ekf_config(site, 'tuned', ROOT / 'params', mode='markers')

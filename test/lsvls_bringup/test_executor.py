@@ -108,7 +108,7 @@ def test_spin_runs_timers_subscriptions_and_services(kind):
 
 SIM = {'node_class': 'winder_controller.winder_sim_node:WinderSimNode',
        'ros_args': ['--ros-args', '-r', '__node:=winder_sim', '-p', 'publish_clock:=true',
-                    '-p', 'rate:=100.0'],
+                    '-p', 'rate_hz:=100.0'],
        'shared_poll': False}
 CTL = {'node_class': 'winder_controller.controller_node:WinderControllerNode',
        'ros_args': ['--ros-args', '-r', '__node:=winder_controller', '-p', 'use_sim_time:=true',
@@ -181,7 +181,7 @@ def test_node_process_runs_and_stops_cleanly(kind):
     with private_node('executor_probe') as (node, ex):
         truth = []
         node.create_subscription(Odometry, '/winder/ground_truth', truth.append, RELIABLE_QOS)
-        with node_process('winder_controller.winder_sim_node', {'rate': 100.0},
+        with node_process('winder_controller.winder_sim_node', {'rate_hz': 100.0},
                           env={EXECUTOR_ENV: kind}) as sim:
             assert spin_until(ex, lambda: len(truth) > 50, 60.0), sim.poll()
             assert call(ex, node.create_client(SetBool, '/winder_sim/hide_markers'),

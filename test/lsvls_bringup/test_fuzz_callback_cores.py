@@ -15,8 +15,8 @@ from hypothesis.extra import numpy as hnp
 import numpy as np
 import pytest
 
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
 STAMPS = st.one_of(st.floats(-1e12, 1e12), st.just(math.nan), st.just(math.inf),
@@ -54,9 +54,9 @@ def _good_stream(start: float, frames: int) -> list[tuple[int, float, np.ndarray
 @given(st.lists(st.tuples(CAMERA_IDS, STAMPS, BLOB_ARRAYS, st.one_of(st.none(), STAMPS)),
                 max_size=12))
 def test_frame_synchroniser_survives_any_input(junk):
-    from triangulation.sync import FrameSynchroniser
+    from triangulation.sync import FrameSynchroniser, SyncConfig
 
-    sync = FrameSynchroniser([1, 2], max_future=0.5, max_age=2.0)
+    sync = FrameSynchroniser([1, 2], SyncConfig(max_future_s=0.5, max_age_s=2.0))
     sets = []
     for cid, stamp, blobs, receive in junk:
         sets += sync.push(cid, stamp, blobs, receive_time=receive)
@@ -101,8 +101,8 @@ def test_camera_scheduler_survives_any_input(site, frames, estimates):
                           COV_ARRAYS), max_size=10))
 def test_ekf_survives_any_measurement(site, junk):
     from ekf_tracker.filter import WinderEkf
-    from lsvls_bringup.offline import ekf_config
-    from lsvls_ros.site import params_dir
+    from lsvls_bringup.core_configs import ekf_config
+    from lsvls_core.paths import params_dir
 
     ekf = WinderEkf(ekf_config(site, 'tuned', params_dir(), mode='markers'))
     for kind, t, z, cov in junk:

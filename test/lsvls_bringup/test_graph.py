@@ -9,8 +9,8 @@ import pytest
 from lsvls_bringup.bringup import parse_params_overrides, ProcessGraph
 from lsvls_bringup.graph import build_graph, emit_launch, FASTDDS_PROFILE, RESPAWN_DELAY_S
 from lsvls_bringup.supervisor import RestartPolicy
+from lsvls_core.paths import default_rig_file, params_dir
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file, params_dir
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -10,11 +10,11 @@ chi2(dof * runs) / runs: exact for one sample per run, conservative for time ave
 
 import pytest
 
+from lsvls_bringup.core_configs import ekf_config
 from lsvls_bringup.evaluation import chi2_interval
-from lsvls_bringup.offline import ekf_config
 from lsvls_bringup.simulated_pipeline import consistency
+from lsvls_core.paths import default_rig_file, params_dir
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file, params_dir
 
 RUNS = 6
 DURATION_S = 20.0

@@ -32,7 +32,7 @@ def test_record_then_play(tmp_path):
         blob_pub = node.create_publisher(PolygonStamped, '/camera_07/blobs', SENSOR_QOS)
         with node_process('lsvls_bringup.recorder_node',
                           {'bag_path': str(bag), 'topics': ['/winder/odom', '/camera_07/blobs'],
-                           'discovery_period': 0.05}) as rec:
+                           'discovery_period_s': 0.05}) as rec:
             assert wait_for_subscribers(node, executor, [odom_pub, blob_pub]), \
                 'recorder never subscribed'
             time.sleep(0.5)
@@ -66,8 +66,8 @@ def test_record_then_play(tmp_path):
                                  DEEP_RELIABLE)
         with node_process('lsvls_bringup.player_node',
                           {'bag_path': str(bag), 'remap_prefix': '/replay',
-                           'topics': ['/winder/odom'], 'start_offset': 0.0,
-                           'rate': 1.0, 'wait_for_subscribers': 1}) as player:
+                           'topics': ['/winder/odom'], 'start_offset_s': 0.0,
+                           'time_scale': 1.0, 'wait_for_subscribers': 1}) as player:
             spin_until(executor, lambda: len(received) >= 100, 30.0)
             player.wait(timeout=30)
     assert [x for _, x in received] == xs

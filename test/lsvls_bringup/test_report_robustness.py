@@ -23,8 +23,8 @@ from lsvls_bringup.report import (
     offline_presets_section,
     write_report,
 )
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 T = TYPESTORE.types
 ODOM_TYPE = 'nav_msgs/msg/Odometry'

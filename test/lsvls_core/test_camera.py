@@ -16,7 +16,7 @@ RIG = 'params/rig.yaml'
 
 @pytest.fixture(scope='module')
 def site():
-    from lsvls_ros.site import default_rig_file
+    from lsvls_core.paths import default_rig_file
     return load_site(default_rig_file())
 
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from synth import simulate, truth_markers, truth_pose
 
-from triangulation.sync import FrameSynchroniser
-from triangulation.triangulate import Triangulator
+from triangulation.sync import FrameSynchroniser, SyncConfig
+from triangulation.triangulate import Triangulator, TriangulatorConfig
 
 
 @dataclass
@@ -33,8 +33,8 @@ def run(site, start, stop, camera_ids, seed, *, compensate=True, speed_scale=1.0
     rng = np.random.default_rng(seed)
     frames = simulate(site, start, stop, camera_ids, rng, pixel_sigma=pixel_sigma,
                       quantise=quantise, speed_scale=speed_scale, **sim)
-    sync = FrameSynchroniser(site.camera_ids, compensate=compensate)
-    tri = Triangulator(site, **(tri_kwargs or {}))
+    sync = FrameSynchroniser(site.camera_ids, SyncConfig(compensate=compensate))
+    tri = Triangulator(site, TriangulatorConfig(**(tri_kwargs or {})))
     capture = {(f.camera_id, f.stamp): f.capture for f in frames}
     me, md, pe, pd, te, tr, st, cps = [], [], [], [], [], [], [], []
     sets = 0

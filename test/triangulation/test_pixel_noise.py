@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from synth import observe, ring_site
 
+from triangulation.params import DEFAULT_PIXEL_SIGMA_PX as DEFAULT_PIXEL_SIGMA
 from triangulation.pixel_noise import PixelNoiseConfig, PixelNoiseEstimator, QUANTISATION_SIGMA_PX
 from triangulation.sync import CameraObservation, FrameSet
-from triangulation.triangulate import DEFAULT_PIXEL_SIGMA, Triangulator
+from triangulation.triangulate import Triangulator, TriangulatorConfig
 
 
 def residual_set(rng, sigmas, views, outlier_prob=0.0, outlier_px=30.0):
@@ -94,7 +95,7 @@ def test_rate_zero_keeps_the_assumed_noise():
 def test_triangulator_covariances_follow_the_observed_noise():
     site = ring_site(4)
     true_sigma = math.hypot(1.5, QUANTISATION_SIGMA_PX)  # 1.5 px Gaussian + rounding
-    fixed = Triangulator(site, pixel_noise=PixelNoiseConfig(rate=0.0))
+    fixed = Triangulator(site, TriangulatorConfig(noise_adaptation_rate=0.0))
     adapt = Triangulator(site)
     rng = np.random.default_rng(5)
     nees = {'fixed': [], 'adapt': []}

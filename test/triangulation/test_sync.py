@@ -7,7 +7,13 @@ import pytest
 from synth import ClockModel, simulate
 
 from lsvls_core.rig import load_site
-from triangulation.sync import associate_blobs, CameraClock, FrameSynchroniser, interpolate_blobs
+from triangulation.sync import (
+    associate_blobs,
+    CameraClock,
+    FrameSynchroniser,
+    interpolate_blobs,
+    SyncConfig,
+)
 
 BLOB = np.array([[500.0, 400.0, 3.0]])
 
@@ -39,12 +45,12 @@ def test_two_cameras_in_step_give_one_set_per_period():
 
 def test_camera_not_awake_is_not_waited_for_and_awake_late_camera_is():
     frames = merged(regular(1, 0.1000, 30), regular(2, 0.1003, 30))
-    sync = FrameSynchroniser([1, 2, 3], max_wait=0.05)
+    sync = FrameSynchroniser([1, 2, 3], SyncConfig(max_wait_s=0.05))
     sync.set_awake([1, 2, 3])
     # camera 3 is awake and sent one frame: the sets wait for it until max_wait
     sets = feed(sync, [(3, 0.0995, BLOB)] + frames[:10])
     assert sets == [] or sets[-1].epoch <= 0.0995 + sync.slop
-    sync2 = FrameSynchroniser([1, 2, 3], max_wait=0.05)
+    sync2 = FrameSynchroniser([1, 2, 3], SyncConfig(max_wait_s=0.05))
     sync2.set_awake([1, 2])
     sets2 = feed(sync2, [(3, 0.0995, BLOB)] + frames[:10])
     assert len(sets2) > len(sets)
@@ -52,7 +58,7 @@ def test_camera_not_awake_is_not_waited_for_and_awake_late_camera_is():
 
 
 def test_camera_that_stops_is_no_longer_waited_for_after_max_wait():
-    sync = FrameSynchroniser([1, 2, 3], max_wait=0.03)
+    sync = FrameSynchroniser([1, 2, 3], SyncConfig(max_wait_s=0.03))
     frames = merged(regular(1, 0.1, 60), regular(2, 0.1004, 60), regular(3, 0.1007, 20))
     sets = feed(sync, frames)
     epochs = np.array([s.epoch for s in sets])
@@ -148,7 +154,7 @@ def test_skew_is_compensated_for_free_running_clocks():
     frames = simulate(site, 0.3, 2.3, [1, 2], rng, pixel_sigma=0.0, quantise=False)
     truth_err = {True: [], False: []}
     for compensate in (True, False):
-        sync = FrameSynchroniser(site.camera_ids, compensate=compensate)
+        sync = FrameSynchroniser(site.camera_ids, SyncConfig(compensate=compensate))
         capture = {}
         for f in frames:
             capture[(f.camera_id, f.stamp)] = f.capture
@@ -197,7 +203,7 @@ def test_bad_frames_are_dropped_counted_and_the_stream_goes_on(bad, key):
 
 
 def test_future_and_stale_stamps_against_receive_time():
-    sync = FrameSynchroniser([1, 2], max_future=0.5, max_age=2.0)
+    sync = FrameSynchroniser([1, 2], SyncConfig(max_future_s=0.5, max_age_s=2.0))
     assert sync.push(1, 10.0, BLOB, receive_time=5.0) == []
     assert sync.push(1, 1.0, BLOB, receive_time=5.0) == []
     assert sync.counters['future_stamp'] == 1 and sync.counters['stale_stamp'] == 1
@@ -209,7 +215,7 @@ def test_last_frames_are_extrapolated_and_a_far_first_frame_is_left_out():
     # camera 3 stops after 20 frames, its last one 4.3 ms before an epoch
     moving = [(3, 0.1057 + 0.01 * k, np.array([[500.0 + 2.0 * k, 400.0, 3.0]]))
               for k in range(20)]
-    sync = FrameSynchroniser([1, 2, 3], max_wait=0.03)
+    sync = FrameSynchroniser([1, 2, 3], SyncConfig(max_wait_s=0.03))
     sets = feed(sync, merged(regular(1, 0.1, 40), regular(2, 0.1004, 40), moving))
     last = [s for s in sets if 3 in s.camera_ids][-1]
     obs = [o for o in last.observations if o.camera_id == 3][0]

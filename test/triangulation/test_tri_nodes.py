@@ -174,7 +174,7 @@ def run_module(module, *args):
 
 
 def test_bad_parameters_exit_2_and_help_exits_0():
-    bad = run_module('triangulation.frame_sync_node', '--ros-args', '-p', 'slop:=-1.0')
+    bad = run_module('triangulation.frame_sync_node', '--ros-args', '-p', 'slop_s:=-1.0')
     assert bad.returncode == 2 and 'slop' in bad.stderr
     bad = run_module('triangulation.triangulation_node', '--ros-args', '-p', 'z_min:=5.0')
     assert bad.returncode == 2 and 'z_min' in bad.stderr

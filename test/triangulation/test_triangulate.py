@@ -7,9 +7,8 @@ from synth import observe, ring_site, truth_markers, truth_pose
 
 from lsvls_core.markers import MarkerLayout
 from lsvls_core.rig import load_site, Site
-from triangulation.pixel_noise import PixelNoiseConfig
 from triangulation.sync import CameraObservation, FrameSet
-from triangulation.triangulate import Triangulator
+from triangulation.triangulate import Triangulator, TriangulatorConfig
 
 CHI2_3_9973 = 14.156  # chi-square, 3 dof, P = 0.9973 (the 3-sigma probability)
 
@@ -149,7 +148,7 @@ def test_bad_observations_are_dropped_and_counted(site):
 
 
 def test_an_outlying_view_is_not_used(site):
-    tri = Triangulator(site, reprojection_gate_px=1.0)
+    tri = Triangulator(site, TriangulatorConfig(reprojection_gate_px=1.0))
     markers = truth_markers(site, 1.8)
     rng = np.random.default_rng(6)
     obs = observe_all(site, [1, 2, 3, 4], markers, rng, 0.0, False)
@@ -163,7 +162,7 @@ def test_an_outlying_view_is_not_used(site):
 
 
 def test_two_view_outlier_fails_the_reprojection_gate(site):
-    tri = Triangulator(site, reprojection_gate_px=1.0)
+    tri = Triangulator(site, TriangulatorConfig(reprojection_gate_px=1.0))
     markers = truth_markers(site, 1.0)
     obs = observe_all(site, [1, 2], markers, np.random.default_rng(7), 0.0, False)
     # move p3 in camera 2 off its epipolar line by 3 px: consistent only to 1.5 px
@@ -204,7 +203,7 @@ def test_skew_compensation_reduces_the_moving_marker_error(site):
     # pixel-noise floor of each run (the estimate would take the uncompensated skew into
     # the noise)
     kw = dict(start=0.5, stop=3.0, camera_ids=[1, 2, 3, 4], seed=11)
-    fixed = {'pixel_noise': PixelNoiseConfig(rate=0.0)}
+    fixed = {'noise_adaptation_rate': 0.0}
     on = run(site, tri_kwargs=fixed, **kw)
     off = run(site, compensate=False, tri_kwargs={**NO_OFFSETS, **fixed}, **kw)
     v = site.route.speed

@@ -9,33 +9,21 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 import yaml
 
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site, site_to_dict
 from lsvls_ros.params import ParameterError
-from lsvls_ros.site import default_rig_file
-from wiimote_driver.driver_node import SPECS, WiimoteDriverNode
-from wiimote_driver.sim_backend import REALISM_OFF, SimParams
+from wiimote_driver.driver_node import WiimoteDriverNode
+from wiimote_driver.params import DRIVER_SPECS
+from wiimote_driver.sim_backend import REALISTIC, SimParams
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def shipped() -> dict:
-    text = (ROOT / 'params' / 'wiimote_driver.yaml').read_text()
-    return yaml.safe_load(text)['/**/wiimote_driver']['ros__parameters']
-
-
-def test_the_file_ships_the_realism_sources_off_and_everything_else_at_the_code_default():
-    values = shipped()
-    specs = {s.name: s for s in SPECS}
-    assert set(values) == set(specs) - {'camera_id'}
-    for name, spec in specs.items():
-        if name in REALISM_OFF:
-            assert values[name] == REALISM_OFF[name], name
-            assert spec.default == getattr(SimParams(), name) > 0, name   # realistic in code
-        elif name != 'camera_id':
-            assert values[name] == spec.default, name
-    text = (ROOT / 'params' / 'wiimote_driver.yaml').read_text()
-    for name in REALISM_OFF:   # the comment names the realistic value
-        assert f'realistic (code default): {specs[name].default}\n    {name}: 0.0' in text
+def test_the_realism_sources_ship_off_and_name_their_realistic_value():
+    specs = {s.name: s for s in DRIVER_SPECS}
+    for name, value in REALISTIC.items():
+        assert specs[name].default == getattr(SimParams(), name) == 0.0, name
+        assert f'realistic: {value}' in specs[name].description, name
 
 
 def make_node(**params):
@@ -80,8 +68,7 @@ def test_the_true_rig_renders_and_the_rig_file_describes(tmp_path):
             cam['fx'] *= 1.02                   # and a 2 % focal length error
     truth_file = tmp_path / 'true_rig.yaml'
     truth_file.write_text(yaml.safe_dump(data))
-    node, context = make_node(camera_id=1, truth_rig_file=str(truth_file), dropout_prob=0.0,
-                              **REALISM_OFF)
+    node, context = make_node(camera_id=1, truth_rig_file=str(truth_file), dropout_prob=0.0)
     try:
         assert node.backend.camera is node.render_camera
         np.testing.assert_allclose(node.camera.position, site.camera(1).position)

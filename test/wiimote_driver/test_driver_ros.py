@@ -15,11 +15,10 @@ from ros_helpers import node_process, private_node, ros_args, spin_until
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Bool
 
+from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
 from lsvls_ros.conversions import odometry_from_state, stamp_to_seconds
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
-from lsvls_ros.site import default_rig_file
-from wiimote_driver.sim_backend import REALISM_OFF
 
 pytestmark = pytest.mark.ros
 MODULE = 'wiimote_driver.driver_node'
@@ -27,7 +26,7 @@ MODULE = 'wiimote_driver.driver_node'
 
 def driver(camera_id, **params):
     """A driver process with the realism sources off, as params/wiimote_driver.yaml ships."""
-    return node_process(MODULE, {'camera_id': camera_id, **REALISM_OFF, **params},
+    return node_process(MODULE, {'camera_id': camera_id, **params},
                         remaps={'__ns': f'/camera_{camera_id:02d}'})
 
 
@@ -206,7 +205,7 @@ def test_multi_driver_hosts_several_cameras_in_one_process():
         probe = Probe(node, (2, 4))
         enable_pub = node.create_publisher(Bool, '/camera_04/enable', LATCHED_QOS)
         with node_process('wiimote_driver.multi_driver',
-                          {'camera_ids': [2, 4], **REALISM_OFF}) as proc:
+                          {'camera_ids': [2, 4]}) as proc:
             assert spin_until(executor, lambda: all(len(v) >= 200 for v in probe.rx.values()),
                               60.0), f'no frames: {[len(v) for v in probe.rx.values()]}'
             for c in (2, 4):

@@ -10,7 +10,6 @@ from lsvls_core.markers import MarkerLayout
 from lsvls_core.rig import load_site
 from wiimote_driver.sim_backend import (
     blob_size_from_depth,
-    REALISM_OFF,
     render_blobs,
     ScriptedTruth,
     SimParams,
@@ -21,7 +20,7 @@ from wiimote_driver.sim_backend import (
 
 FX, FY = focal_lengths_from_fov(1024, 768, math.radians(45), math.radians(30))
 QUIET = dict(phase_s=0.0, drift_ppm=0.0, clock_offset_s=0.0, dropout_prob=0.0,
-             latency_jitter_s=0.0, shuffle_blobs=False, **REALISM_OFF)
+             latency_jitter_s=0.0, shuffle_blobs=False)
 
 
 def down_camera(camera_id=1, height=3.0):
@@ -41,7 +40,7 @@ def pixel_of(cam, point):
 
 @pytest.fixture(scope='module')
 def site():
-    from lsvls_ros.site import default_rig_file
+    from lsvls_core.paths import default_rig_file
     return load_site(default_rig_file())
 
 
@@ -94,8 +93,7 @@ def test_output_does_not_depend_on_the_polling_pattern():
 def test_latency_jitter_offset_and_fifo():
     cam = down_camera()
     params = SimParams(phase_s=0.0, drift_ppm=0.0, clock_offset_s=0.003, dropout_prob=0.0,
-                       latency_mean_s=0.012, latency_jitter_s=0.002, nominal_latency_s=0.012,
-                       **REALISM_OFF)
+                       latency_mean_s=0.012, latency_jitter_s=0.002, nominal_latency_s=0.012)
     frames = SimulatedWiimote(cam, fixed([[0, 0, 0]]), params).frames_until(30.0)
     capture = np.array([f.capture_time for f in frames])
     arrival = np.array([f.arrival_time for f in frames])
@@ -281,7 +279,7 @@ def test_hidden_markers_give_frames_without_blobs(site):
     assert not truth.hidden(0.99) and truth.hidden(1.0) and truth.hidden(1.99)
     assert not truth.hidden(2.0)
     assert truth(1.5) is None and truth(2.5) is not None
-    sim = SimulatedWiimote(cam, truth, SimParams(dropout_prob=0.0, **REALISM_OFF), seed=1,
+    sim = SimulatedWiimote(cam, truth, SimParams(dropout_prob=0.0), seed=1,
                            t0=0.0)
     frames = sim.frames_until(3.5)
     blobs = {round(f.capture_time, 2): f.blobs.shape[0] for f in frames}

@@ -10,7 +10,7 @@ import pytest
 from lsvls_core.camera import focal_lengths_from_fov, PinholeCamera, rotation_look_at
 from lsvls_core.rig import load_site
 from wiimote_driver.sim_backend import (
-    REALISM_OFF,
+    REALISTIC,
     render_blobs,
     ScriptedTruth,
     SimParams,
@@ -33,7 +33,7 @@ from wiimote_driver.sim_faults import (
 FX, FY = focal_lengths_from_fov(1024, 768, math.radians(45), math.radians(30))
 #: every source off, clock ideal: each test switches on the one it measures
 QUIET = dict(phase_s=0.0, drift_ppm=0.0, clock_offset_s=0.0, dropout_prob=0.0,
-             latency_jitter_s=0.0, shuffle_blobs=False, **REALISM_OFF)
+             latency_jitter_s=0.0, shuffle_blobs=False)
 
 
 def down_camera(camera_id=1, height=3.0, x=0.0, y=0.0):
@@ -53,7 +53,7 @@ def run(params, truth, t_end, camera=None, seed=0, t0=0.0):
 
 @pytest.fixture(scope='module')
 def site():
-    from lsvls_ros.site import default_rig_file
+    from lsvls_core.paths import default_rig_file
     return load_site(default_rig_file())
 
 
@@ -396,16 +396,16 @@ def test_everything_on_is_reproducible_and_independent_of_polling(events, steps)
 
 
 # ---------------------------------------------------------------- defaults, validation
-def test_realistic_defaults_are_on_in_the_code_and_off_switches_turn_them_off():
+def test_the_sources_shipped_off_are_off_by_default_and_have_a_realistic_value():
     d = SimParams()
-    assert all(getattr(d, name) > 0 for name in REALISM_OFF)
-    assert all(v == 0.0 for v in REALISM_OFF.values())
+    assert all(getattr(d, name) == 0.0 for name in REALISTIC)
+    assert all(v > 0.0 for v in REALISTIC.values())
 
 
 def test_default_rig_with_every_realistic_default(site):
-    """The default rig's camera 1 over one lap with the code defaults: every source acts."""
+    """The default rig's camera 1 over one lap with every realistic value: every source acts."""
     truth = ScriptedTruth(site.route, site.markers)
-    sim = SimulatedWiimote(site.camera(1), truth, SimParams(), seed=5)
+    sim = SimulatedWiimote(site.camera(1), truth, SimParams(**REALISTIC), seed=5)
     frames = sim.frames_until(site.route.lap_period)
     full = [f for f in frames if len(f.blobs) >= 3]
     assert 2.0 < len(full) * 0.01 < 4.5

@@ -115,7 +115,7 @@ def test_closed_loop_on_the_simulator():
 def test_watchdog_stops_the_winder_on_the_simulators_clock():
     """Slow-motion simulated time (x0.25): 100 ms of sim time are 400 ms of wall time."""
     sim_params = {'publish_clock': True, 'time_scale': 0.25}
-    ctl_params = {'use_sim_time': True, 'odom_timeout': 0.2}
+    ctl_params = {'use_sim_time': True, 'odom_timeout_s': 0.2}
     with node_process(SIM, params=sim_params) as sim, \
             node_process(CTL, params=ctl_params, remaps={'/winder/odom': '/test/odom'}) as ctl, \
             private_node('watchdog_probe') as (node, ex):
@@ -180,12 +180,13 @@ def run_expecting_failure(module, params, timeout=60.0):
 
 
 @pytest.mark.parametrize('module, params, needle', [
-    (CTL, {'route_radius': -1.0}, 'route_radius'),
-    (CTL, {'max_speed': 0.0}, 'max_speed'),
-    (CTL, {'lap_period': '.nan'}, 'lap_period'),
+    (CTL, {'route_radius_m': -1.0}, 'route_radius_m'),
+    (CTL, {'max_speed_mps': 0.0}, 'max_speed_mps'),
+    (CTL, {'max_speed': 0.0}, 'max_speed_mps'),   # the former name still works
+    (CTL, {'lap_period_s': '.nan'}, 'lap_period_s'),
     (CTL, {'max_speed': 0.5}, 'exceeds max_speed'),
-    (SIM, {'max_acceleration': -1.0}, 'max_acceleration'),
-    (SIM, {'rate': 50.0}, 'rate'),
+    (SIM, {'max_acceleration_mps2': -1.0}, 'max_acceleration_mps2'),
+    (SIM, {'rate_hz': 50.0}, 'rate_hz'),
     (SIM, {'publish_clock': True, 'use_sim_time': True}, 'clock source'),
 ])
 def test_bad_parameters_are_refused_at_start(module, params, needle):
@@ -195,7 +196,7 @@ def test_bad_parameters_are_refused_at_start(module, params, needle):
 
 
 def test_bad_rig_route_is_refused(tmp_path):
-    from lsvls_ros.site import default_rig_file
+    from lsvls_core.paths import default_rig_file
     text = open(default_rig_file(), encoding='utf-8').read().replace('radius: 2.0',
                                                                      'radius: -2.0')
     rig = tmp_path / 'rig.yaml'
@@ -207,7 +208,7 @@ def test_bad_rig_route_is_refused(tmp_path):
 
 def test_simulator_survives_bad_commands_and_times_out_to_zero():
     from geometry_msgs.msg import Twist
-    with node_process(SIM, params={'cmd_timeout': 0.3}) as sim, \
+    with node_process(SIM, params={'cmd_timeout_s': 0.3}) as sim, \
             private_node('sim_probe') as (node, ex):
         pub = node.create_publisher(Twist, '/winder/cmd_vel', RELIABLE_QOS)
         truth, applied = [], []
@@ -264,15 +265,3 @@ def test_nodes_start_with_their_params_file_and_stop_cleanly(module, banner):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-
-
-def test_params_files_match_the_declared_defaults():
-    import yaml
-
-    from winder_controller import controller_node, winder_sim_node
-    for module, name in ((winder_sim_node, 'winder_sim'), (controller_node, 'winder_controller')):
-        data = yaml.safe_load((PARAMS_DIR / f'{name}.yaml').read_text(encoding='utf-8'))
-        values = data[name]['ros__parameters']
-        specs = {spec.name: spec.default for spec in module.SPECS}
-        assert values == specs
-        assert all(type(values[k]) is type(specs[k]) for k in specs)

@@ -168,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.rig:
         site = load_site(args.rig)
     else:
-        from lsvls_ros.site import default_rig_file
+        from lsvls_core.paths import default_rig_file
         site = load_site(default_rig_file())
     t0 = time.monotonic()
     if args.sweep:

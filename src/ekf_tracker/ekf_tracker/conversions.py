@@ -12,16 +12,14 @@
 
 from __future__ import annotations
 
-import math
-
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import PointCloud2
 
+from ekf_tracker.odometry import pose_covariance, twist_and_covariance
 from lsvls_ros.conversions import (
     cloud_to_markers,
-    embed_pose_covariance,
     markers_to_cloud,
     odometry_from_state,
     pose_from_pose_with_covariance,
@@ -57,36 +55,6 @@ def pose_msg_from_state(stamp_s: float, frame_id: str, mean: np.ndarray, cov: np
                         unobserved_variance: float) -> PoseWithCovarianceStamped:
     """Pose part of a state (n,) / covariance (n, n) -> PoseWithCovarianceStamped."""
     return pose_with_covariance(stamp_s, frame_id, mean[:4], cov[:4, :4], unobserved_variance)
-
-
-def pose_covariance(cov: np.ndarray, unobserved_variance: float) -> np.ndarray:
-    """(6, 6) ROS pose covariance (x y z roll pitch yaw) from the state covariance (n, n).
-
-    Roll and pitch are not estimated (planar winder): variance ``unobserved_variance``.
-    """
-    return embed_pose_covariance(cov[:4, :4], unobserved_variance)
-
-
-def twist_and_covariance(mean: np.ndarray, cov: np.ndarray, unobserved_variance: float
-                         ) -> tuple[np.ndarray, np.ndarray]:
-    """Child-frame twist (6,) and its (6, 6) covariance from the state (n,) / cov (n, n).
-
-    twist = (R(theta)^T (vx, vy), vz, 0, 0, omega); the covariance is J P J^T with J
-    the Jacobian of that map w.r.t. theta, vx, vy, vz and omega (the rotation
-    uncertainty enters through theta). wx, wy: ``unobserved_variance``.
-    """
-    th, vx, vy = float(mean[3]), float(mean[4]), float(mean[5])
-    c, s = math.cos(th), math.sin(th)
-    bx, by = c * vx + s * vy, -s * vx + c * vy
-    twist = np.array([bx, by, float(mean[6]), 0.0, 0.0, float(mean[7])])
-    jac = np.zeros((6, cov.shape[0]))
-    jac[0, 3], jac[0, 4], jac[0, 5] = by, c, s
-    jac[1, 3], jac[1, 4], jac[1, 5] = -bx, -s, c
-    jac[2, 6] = 1.0
-    jac[5, 7] = 1.0
-    tcov = jac @ cov @ jac.T
-    tcov[3, 3] = tcov[4, 4] = unobserved_variance
-    return twist, 0.5 * (tcov + tcov.T)
 
 
 def odometry_from_filter(stamp_s: float, frame_id: str, child_frame_id: str,

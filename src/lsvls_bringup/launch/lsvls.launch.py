@@ -40,7 +40,7 @@ def generate_launch_description():
                                os.path.join(params, 'fastdds_lease.xml')),
         Node(package='winder_controller', executable='winder_sim', name='winder_sim', namespace='',
              parameters=[_parameters(['winder_sim.yaml'], ['/**', '/**/winder_sim', '/winder_sim', 'winder_sim']),
-                         {'rate': 100.0}],
+                         {'rate_hz': 100.0}],
              remappings=[], output='screen'),
         Node(package='wiimote_driver', executable='wiimote_driver', name='wiimote_driver', namespace='/camera_01',
              parameters=[_parameters(['wiimote_driver.yaml'], ['/**', '/**/wiimote_driver', '/camera_01/wiimote_driver', '/wiimote_driver', 'camera_01/wiimote_driver', 'wiimote_driver']),

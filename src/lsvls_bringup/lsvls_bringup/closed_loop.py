@@ -44,7 +44,6 @@ from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.prediction import WinderEstimate
 from ekf_tracker.filter import EkfConfig, WinderEkf
 from ekf_tracker.model import OMEGA, THETA
-from lsvls_bringup.graph import NodeSpec
 from lsvls_bringup.offline import estimate_frame, pipeline_counters
 from lsvls_core.rig import Site
 
@@ -59,40 +58,25 @@ KILL_HOLD_S = 0.3
 @dataclass(frozen=True)
 class NodeRates:
     """The timing rules of the nodes: the ekf_tracker's odometry publishing and the
-    camera_scheduler's decision rate (their parameter defaults, in s and Hz).
+    camera_scheduler's decision rate (s and Hz), from their params files (``node_rates``).
     """
 
-    prediction_rate_hz: float = 50.0
-    max_publish_rate_hz: float = 200.0
-    publish_timeout_s: float = 1.0
-    decision_rate_hz: float = 50.0
+    prediction_rate_hz: float
+    max_publish_rate_hz: float
+    publish_timeout_s: float
+    decision_rate_hz: float
 
 
-def scheduler_config(params_dir: Path) -> SchedulerConfig:
-    """The scheduler configuration the camera_scheduler node runs with params/ gives it."""
-    from camera_scheduler.scheduler_node import SPECS
-
-    spec = NodeSpec('camera_scheduler', 'camera_scheduler', 'camera_scheduler',
-                    'camera_scheduler.scheduler_node', params_files=('camera_scheduler.yaml',))
-    values = {s.name: s.default for s in SPECS}
-    values.update(spec.resolve_parameters(params_dir))
-    return SchedulerConfig(**{f.name: values[f.name] for f in fields(SchedulerConfig)
-                              if f.name in values})
-
-
-def node_rates(params_dir: Path) -> NodeRates:
+def node_rates(params_dir: Path | None = None) -> NodeRates:
     """The timing rules from params/ekf_tracker.yaml, ekf_tuned.yaml, camera_scheduler.yaml."""
-    from camera_scheduler.scheduler_node import SPECS as SCHED_SPECS
-    from ekf_tracker.ekf_node import SPECS as EKF_SPECS
+    from lsvls_bringup.core_configs import ekf_parameters
+    from lsvls_bringup.graph import node_parameters
+    from lsvls_core.paths import params_dir as default_params_dir
 
-    values = {s.name: s.default for s in (*EKF_SPECS, *SCHED_SPECS)}
-    values.update(NodeSpec('ekf_tracker', 'ekf_tracker', 'ekf_tracker', 'ekf_tracker.ekf_node',
-                           params_files=('ekf_tracker.yaml', 'ekf_tuned.yaml'))
-                  .resolve_parameters(params_dir))
-    values['decision_rate_hz'] = NodeSpec(
-        'camera_scheduler', 'camera_scheduler', 'camera_scheduler',
-        'camera_scheduler.scheduler_node', params_files=('camera_scheduler.yaml',)
-    ).resolve_parameters(params_dir).get('decision_rate_hz', values['decision_rate_hz'])
+    params_dir = params_dir or default_params_dir()
+    values = ekf_parameters('tuned', params_dir)
+    values['decision_rate_hz'] = node_parameters('camera_scheduler',
+                                                 params_dir)['decision_rate_hz']
     return NodeRates(**{f.name: float(values[f.name]) for f in fields(NodeRates)})
 
 
@@ -134,24 +118,27 @@ def _estimate(t: float, mean: np.ndarray, cov: np.ndarray) -> WinderEstimate:
 def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, sim_params, *,
                     duration_s: float, seed: int, rates: NodeRates | None = None,
                     kill_in_pair_after_s: float | None = None,
-                    pixels: tuple | None = None) -> ClosedLoopRun:
+                    pixels: tuple | None = None, sync_cfg=None,
+                    tri_cfg=None) -> ClosedLoopRun:
     """One run of ``duration_s`` s (see the module doc); ``sim_params``: a ``SimParams``.
     ``pixels``: (PixelConfig, PixelFrontConfig) for the EKF's pixels mode (each frame on its
     own through ``ekf_tracker.pixel_front.PixelFront``, as the node in that mode), else the
     triangulated chain.
     """
     from ekf_tracker.pixel_front import PixelFront
+    from lsvls_bringup.core_configs import sync_config, triangulator_config
     from triangulation.sync import FrameSynchroniser
     from triangulation.triangulate import Triangulator
     from wiimote_driver.sim_backend import ScriptedTruth, SimulatedWiimote
 
     cpu0 = time.process_time()
-    pub = rates or NodeRates()
+
+    pub = rates or node_rates()
     truth = ScriptedTruth(site.route, site.markers)
     cameras = {c.camera_id: SimulatedWiimote(c, truth, sim_params, seed=seed)
                for c in site.cameras}
-    sync = FrameSynchroniser(site.camera_ids)
-    tri = Triangulator(site)
+    sync = FrameSynchroniser(site.camera_ids, sync_cfg or sync_config())
+    tri = Triangulator(site, tri_cfg or triangulator_config())
     ekf = WinderEkf(ekf_cfg, pixel=pixels[0] if pixels else None)
     front = PixelFront(site, ekf, pixels[1]) if pixels else None
     sched = CameraScheduler(site, sched_cfg, start_time=0.0)

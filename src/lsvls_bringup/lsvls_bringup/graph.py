@@ -17,8 +17,67 @@ from typing import Any
 
 import yaml
 
-from lsvls_core.config import ConfigError, load_yaml_mapping
+from lsvls_core.params import load_node_parameters, ParamSpec, section_keys
 from lsvls_core.rig import Site
+
+#: Node module -> its ROS-free parameter table (``module:attribute``).
+PARAMETER_TABLES = {
+    'winder_controller.winder_sim_node': 'winder_controller.params:WINDER_SIM_SPECS',
+    'winder_controller.controller_node': 'winder_controller.params:CONTROLLER_SPECS',
+    'wiimote_driver.driver_node': 'wiimote_driver.params:DRIVER_SPECS',
+    'wiimote_driver.multi_driver': 'wiimote_driver.params:MULTI_DRIVER_SPECS',
+    'triangulation.frame_sync_node': 'triangulation.params:FRAME_SYNC_SPECS',
+    'triangulation.triangulation_node': 'triangulation.params:TRIANGULATOR_SPECS',
+    'ekf_tracker.ekf_node': 'ekf_tracker.params:EKF_SPECS',
+    'camera_scheduler.scheduler_node': 'camera_scheduler.params:SCHEDULER_SPECS',
+    'lsvls_bringup.visualization_node': 'lsvls_bringup.node_params:VISUALIZATION_SPECS',
+    'lsvls_bringup.recorder_node': 'lsvls_bringup.node_params:RECORDER_SPECS',
+    'lsvls_bringup.player_node': 'lsvls_bringup.node_params:PLAYER_SPECS',
+}
+
+
+#: Node name -> (its module, the params files it reads, in order; ``{preset}`` = the EKF
+#: preset). The graph, the offline replay and the simulations read the same files.
+NODE_PARAMS = {
+    'winder_sim': ('winder_controller.winder_sim_node', ('winder_sim.yaml',)),
+    'wiimote_driver': ('wiimote_driver.driver_node', ('wiimote_driver.yaml',)),
+    'frame_sync': ('triangulation.frame_sync_node', ('frame_sync.yaml',)),
+    'triangulator': ('triangulation.triangulation_node', ('triangulator.yaml',)),
+    'ekf_tracker': ('ekf_tracker.ekf_node', ('ekf_tracker.yaml', 'ekf_{preset}.yaml')),
+    'camera_scheduler': ('camera_scheduler.scheduler_node', ('camera_scheduler.yaml',)),
+    'winder_controller': ('winder_controller.controller_node', ('winder_controller.yaml',)),
+}
+
+
+def node_params_files(name: str, ekf_preset: str = 'tuned') -> tuple[str, ...]:
+    """The params files (names in params/) node ``name`` of the graph reads, in order."""
+    return tuple(f.format(preset=ekf_preset) for f in NODE_PARAMS[name][1])
+
+
+def node_parameters(name: str, params_dir: Path, *, ekf_preset: str = 'tuned',
+                    extra_params_files: tuple[str | Path, ...] = (),
+                    overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every parameter node ``name`` of the graph runs with: its params files in
+    ``params_dir``, then ``extra_params_files`` (a user's ``--params-file NODE=FILE``), then
+    ``overrides``, checked against its table. The loader of the offline replay and of the
+    simulations; the graph's ``NodeSpec.resolve_parameters`` reads the same way.
+    """
+    files = [params_dir / f for f in node_params_files(name, ekf_preset)]
+    files += [Path(p) for p in extra_params_files]
+    return load_node_parameters(parameter_table(NODE_PARAMS[name][0]), files, name,
+                                overrides=overrides)
+
+
+def parameter_table(module: str) -> tuple[ParamSpec, ...]:
+    """The parameter table of the node in ``module`` (imports no rclpy)."""
+    import importlib
+
+    try:
+        target = PARAMETER_TABLES[module]
+    except KeyError:
+        raise KeyError(f'no parameter table for node module {module!r}') from None
+    mod, attr = target.split(':')
+    return getattr(importlib.import_module(mod), attr)
 
 
 @dataclass(frozen=True)
@@ -65,30 +124,25 @@ class NodeSpec:
 
     def section_keys(self) -> set[str]:
         """Keys of a ros__parameters file whose section applies to this node."""
-        return {self.name, '/' + self.name, self.fqn, self.fqn.lstrip('/'), '/**',
-                '/**/' + self.name}
+        return section_keys(self.name, self.namespace)
+
+    @property
+    def specs(self) -> tuple[ParamSpec, ...]:
+        """The node's parameter table (``PARAMETER_TABLES``; ROS-free)."""
+        return parameter_table(self.module)
 
     def resolve_parameters(self, params_dir: Path, extra_params_files: tuple[str, ...] = ()
                            ) -> dict[str, Any]:
-        """Merged parameters from the files (in order), then ``parameters``.
+        """Every parameter of the node, as it will run: the files (in order), then
+        ``parameters``, checked against its table, defaults for the rest.
 
-        Raises ConfigError naming the file for unreadable or malformed files.
+        Raises ConfigError naming the file for unreadable or malformed files and
+        ParameterError for unknown names or bad values (a former name warns).
         """
-        merged: dict[str, Any] = {}
         files = [params_dir / name for name in self.params_files]
         files += [Path(p) for p in extra_params_files]
-        for path in files:
-            data = load_yaml_mapping(path)
-            for key, section in data.items():
-                if key not in self.section_keys():
-                    continue
-                if not isinstance(section, dict) or not isinstance(
-                        section.get('ros__parameters', {}), dict):
-                    raise ConfigError(f'{path}: section {key!r} must hold a '
-                                      f'ros__parameters mapping')
-                merged.update(section.get('ros__parameters', {}))
-        merged.update(self.parameters)
-        return merged
+        return load_node_parameters(self.specs, files, self.name, self.namespace,
+                                    self.parameters)
 
     def write_params_file(self, params_dir: Path, out_dir: Path,
                           extra_params_files: tuple[str, ...] = ()) -> Path:
@@ -171,8 +225,9 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
     common = {'rig_file': rig_file} if rig_file else {}
     sim = {'publish_clock': True, 'adaptive_time_scale': True} if sim_time else {}
     nodes = [NodeSpec('winder_sim', 'winder_controller', 'winder_sim',
-                      'winder_controller.winder_sim_node', params_files=('winder_sim.yaml',),
-                      parameters={**common, **sim, 'rate': SIM_RATE_HZ},
+                      'winder_controller.winder_sim_node',
+                      params_files=node_params_files('winder_sim'),
+                      parameters={**common, **sim, 'rate_hz': SIM_RATE_HZ},
                       node_class='winder_controller.winder_sim_node:WinderSimNode',
                       group='plant', respawn=False)]
     if drivers:
@@ -180,7 +235,7 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
             nodes.append(NodeSpec(
                 'wiimote_driver', 'wiimote_driver', 'wiimote_driver',
                 'wiimote_driver.driver_node', namespace=f'/{cam.name}',
-                params_files=('wiimote_driver.yaml',),
+                params_files=node_params_files('wiimote_driver'),
                 # asleep until the scheduler's first (latched) enable: 16 cameras streaming
                 # before the scheduler is up would load the start-up it has to win
                 parameters={**common, 'camera_id': cam.camera_id, 'backend': 'sim',
@@ -189,34 +244,37 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                 shared_poll=True))
     nodes += [
         NodeSpec('frame_sync', 'triangulation', 'frame_sync', 'triangulation.frame_sync_node',
-                 params_files=('frame_sync.yaml',), parameters=dict(common),
+                 params_files=node_params_files('frame_sync'), parameters=dict(common),
                  node_class='triangulation.frame_sync_node:FrameSyncNode', group='estimator'),
         NodeSpec('triangulator', 'triangulation', 'triangulator',
-                 'triangulation.triangulation_node', params_files=('triangulator.yaml',),
+                 'triangulation.triangulation_node',
+                 params_files=node_params_files('triangulator'),
                  parameters=dict(common),
                  node_class='triangulation.triangulation_node:TriangulatorNode',
                  group='estimator'),
         NodeSpec('ekf_tracker', 'ekf_tracker', 'ekf_tracker', 'ekf_tracker.ekf_node',
-                 params_files=('ekf_tracker.yaml', f'ekf_{ekf_preset}.yaml'),
+                 params_files=node_params_files('ekf_tracker', ekf_preset),
                  parameters=dict(common), node_class='ekf_tracker.ekf_node:EkfNode',
                  group='estimator'),
     ]
     if paper_ekf:
         nodes.append(NodeSpec('ekf_tracker', 'ekf_tracker', 'ekf_tracker',
                               'ekf_tracker.ekf_node', namespace='/paper_preset',
-                              params_files=('ekf_tracker.yaml', 'ekf_paper.yaml'),
+                              params_files=node_params_files('ekf_tracker', 'paper'),
                               parameters={**common, 'lookahead_s': 0.0},
                               remaps={'/winder/odom': '/winder/odom_paper',
                                       '/winder/pose_predicted': '/winder/pose_predicted_paper'},
                               node_class='ekf_tracker.ekf_node:EkfNode', group='estimator'))
     nodes += [
         NodeSpec('camera_scheduler', 'camera_scheduler', 'camera_scheduler',
-                 'camera_scheduler.scheduler_node', params_files=('camera_scheduler.yaml',),
+                 'camera_scheduler.scheduler_node',
+                 params_files=node_params_files('camera_scheduler'),
                  parameters={**common, 'policy': scheduler_policy},
                  node_class='camera_scheduler.scheduler_node:CameraSchedulerNode',
                  group='control', nice=CONTROL_NICE),
         NodeSpec('winder_controller', 'winder_controller', 'winder_controller',
-                 'winder_controller.controller_node', params_files=('winder_controller.yaml',),
+                 'winder_controller.controller_node',
+                 params_files=node_params_files('winder_controller'),
                  parameters=dict(common),
                  node_class='winder_controller.controller_node:WinderControllerNode',
                  group='control', nice=CONTROL_NICE),
@@ -314,8 +372,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--emit-launch', action='store_true',
                         help='print the ROS 2 launch file generated from the graph')
     args = parser.parse_args(argv)
+    from lsvls_core.paths import default_rig_file
     from lsvls_core.rig import load_site
-    from lsvls_ros.site import default_rig_file
     nodes = build_graph(load_site(default_rig_file()))
     if args.emit_launch:
         sys.stdout.write(emit_launch(nodes))

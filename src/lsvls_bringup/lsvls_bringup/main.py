@@ -38,6 +38,7 @@ from lsvls_bringup.graph import (
 )
 from lsvls_bringup.supervisor import RestartPolicy
 from lsvls_core.config import ConfigError
+from lsvls_core.params import ParameterError
 from lsvls_core.rig import load_site
 
 
@@ -217,7 +218,7 @@ class Progress:
 
 def run(args: argparse.Namespace) -> int:
     """Run the job; returns the exit code."""
-    from lsvls_ros.site import default_rig_file, params_dir
+    from lsvls_core.paths import default_rig_file, params_dir
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
@@ -253,7 +254,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         for spec in graph.nodes:
             spec.resolve_parameters(graph.params_dir, overrides.get(spec.name, ()))
-    except ConfigError as exc:
+    except (ConfigError, ParameterError) as exc:
         print(f'lsvls: error: {exc}', file=sys.stderr)
         return 2
     print(f'lsvls: starting {len(graph.nodes)} nodes (ROS_DOMAIN_ID='

@@ -26,36 +26,15 @@ import time
 import numpy as np
 
 from lsvls_bringup.bag import BagContents, open_bag
+from lsvls_bringup.core_configs import (
+    ekf_config,
+    ekf_parameters,
+    sync_config,
+    triangulator_config,
+)
 from lsvls_bringup.evaluation import Series, SETTLE_S
-from lsvls_bringup.graph import NodeSpec
 from lsvls_core.markers import wrap_angle
 from lsvls_core.rig import Site
-
-PRESET_FILES = {'tuned': ('ekf_tracker.yaml', 'ekf_tuned.yaml'),
-                'paper': ('ekf_tracker.yaml', 'ekf_paper.yaml')}
-
-
-def ekf_parameters(preset: str, params_dir: Path) -> dict:
-    """The ekf_tracker node's parameter values with this preset's files (defaults filled)."""
-    from ekf_tracker.ekf_node import SPECS
-
-    spec = NodeSpec('ekf_tracker', 'ekf_tracker', 'ekf_tracker', 'ekf_tracker.ekf_node',
-                    params_files=PRESET_FILES[preset])
-    values = {s.name: s.default for s in SPECS}
-    values.update(spec.resolve_parameters(params_dir))
-    return values
-
-
-def ekf_config(site: Site, preset: str, params_dir: Path, *, mode: str | None = None):
-    """The EKF configuration the ekf_tracker node would run with this preset's files (and
-    ``measurement_mode`` ``mode`` instead of the files' one, when given).
-    """
-    from ekf_tracker.ekf_node import config_from_params
-
-    values = ekf_parameters(preset, params_dir)
-    if mode is not None:
-        values['measurement_mode'] = mode
-    return config_from_params(values, site.markers)
 
 
 @dataclass
@@ -166,8 +145,8 @@ def run_pipeline_on_blobs(contents: BagContents, site: Site, preset: str,
     values = ekf_parameters(preset, params_dir)
     if values['measurement_mode'] == 'pixels':
         return _pixels_on_blobs(contents, site, values)
-    sync = FrameSynchroniser(site.camera_ids)
-    tri = Triangulator(site)
+    sync = FrameSynchroniser(site.camera_ids, sync_config(params_dir))
+    tri = Triangulator(site, triangulator_config(params_dir))
     ekf = WinderEkf(ekf_config(site, preset, params_dir, mode='markers'))
     rows = []
     sets = measurements = 0
@@ -200,8 +179,8 @@ def _stamp_and_blobs(decoded) -> tuple[float, np.ndarray]:
 
 def _pixels_on_blobs(contents: BagContents, site: Site, values: dict) -> OfflineResult:
     """Pixels mode over the recorded frames, with the node's parameter ``values``."""
-    from ekf_tracker.ekf_node import config_from_params, pixel_configs
     from ekf_tracker.filter import WinderEkf
+    from ekf_tracker.params import config_from_params, pixel_configs
     from ekf_tracker.pixel_front import PixelFront
 
     pixel, front_cfg = pixel_configs(values, site)
@@ -237,8 +216,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f'seconds skipped at the start (default {SETTLE_S})')
     args = parser.parse_args(argv)
     from lsvls_bringup.report import evaluate_series
+    from lsvls_core.paths import default_rig_file, params_dir
     from lsvls_core.rig import load_site
-    from lsvls_ros.site import default_rig_file, params_dir
 
     site = load_site(args.rig or default_rig_file())
     contents = open_bag(args.bag)

@@ -66,9 +66,10 @@ def simulate_frames(site: Site, *, duration_s: float, seed: int, sim_params=None
     (default: the camera model as params/wiimote_driver.yaml ships it).
     """
     from camera_scheduler.simulation import simulate
-    from wiimote_driver.sim_backend import REALISM_OFF, ScriptedTruth, SimParams, SimulatedWiimote
+    from lsvls_bringup import core_configs
+    from wiimote_driver.sim_backend import ScriptedTruth, SimulatedWiimote
 
-    params = sim_params or SimParams(**REALISM_OFF)
+    params = sim_params or core_configs.sim_params(site)
     route = site.route
     schedule = simulate(site, laps=duration_s / route.lap_period,
                         wake_delay_s=params.wake_delay_s, seed=seed)
@@ -144,6 +145,7 @@ def run_mode(stream: SimulatedStream, mode: str, config: EkfConfig, *,
     still converging are not timing errors, and what they teach the first cameras would
     be handed on to the next ones at every hand-over.
     """
+    from lsvls_bringup.core_configs import sync_config, triangulator_config
     from lsvls_bringup.offline import estimate_frame, pipeline_counters
     from triangulation.sync import FrameSynchroniser
     from triangulation.triangulate import Triangulator
@@ -154,8 +156,9 @@ def run_mode(stream: SimulatedStream, mode: str, config: EkfConfig, *,
     route = site.route
     pixel = pixel or PixelConfig(plane_height_m=route.height)
     ekf = WinderEkf(config, pixel=pixel)
-    sync = FrameSynchroniser(site.camera_ids) if mode == 'triangulated' else None
-    tri = Triangulator(site) if mode == 'triangulated' else None
+    tri_mode = mode == 'triangulated'
+    sync = FrameSynchroniser(site.camera_ids, sync_config()) if tri_mode else None
+    tri = Triangulator(site, triangulator_config()) if tri_mode else None
     front = (PixelFront(site, ekf, PixelFrontConfig(estimate_offsets=estimate_offsets,
                                                     offsets_settle_s=offsets_settle_s))
              if mode == 'pixels' else None)
@@ -208,10 +211,10 @@ def scenarios(site: Site) -> dict[str, object]:
     is awake with one partner only in the second half of the default run's first stretch
     (camera 5) dead from 1 s on.
     """
-    from wiimote_driver.sim_backend import REALISM_OFF, SimParams
+    from lsvls_bringup.core_configs import sim_params
     from wiimote_driver.sim_faults import CameraEvent
 
-    base = SimParams(**REALISM_OFF)
+    base = sim_params(site)
     return {'nominal': base,
             'jitter 8 ms': replace(base, latency_jitter_s=0.008),
             'offsets 10 ms': replace(base, clock_offset_sigma_s=0.010),
@@ -271,9 +274,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--burn-in', type=float, default=5.0)
     parser.add_argument('--rig', default='', help='rig file (default params/rig.yaml)')
     args = parser.parse_args(argv)
-    from lsvls_bringup.offline import ekf_config
+    from lsvls_bringup.core_configs import ekf_config
+    from lsvls_core.paths import default_rig_file, params_dir
     from lsvls_core.rig import load_site
-    from lsvls_ros.site import default_rig_file, params_dir
 
     site = load_site(args.rig or default_rig_file())
     config = ekf_config(site, 'tuned', params_dir(), mode='markers')

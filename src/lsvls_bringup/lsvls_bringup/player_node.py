@@ -17,26 +17,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from lsvls_bringup.bag import open_bag
+from lsvls_bringup.node_params import PLAYER_SPECS
 from lsvls_bringup.recorder_node import message_class
 from lsvls_ros.conversions import seconds_to_stamp
-from lsvls_ros.params import declare_parameters, ParamSpec
+from lsvls_ros.params import declare_parameters
 from lsvls_ros.runner import run_node
 
 LATCHED_TOPIC_SUFFIXES = ('/camera_info', '/enable', '/camera_scheduler/active', '/helix')
 
-PARAMETERS = (
-    ParamSpec('bag_path', '', 'bag directory to play'),
-    ParamSpec('rate', 1.0, 'playback time factor', '-', minimum=0.01, maximum=1000.0),
-    ParamSpec('start_offset', 0.0, 'bag time skipped from the start', 's', minimum=0.0),
-    ParamSpec('loop', False, 'restart at the end'),
-    ParamSpec('topics', [''], 'topics to play; [""] plays all'),
-    ParamSpec('publish_clock', False, 'publish /clock from the bag time'),
-    ParamSpec('remap_prefix', '', 'prefix added to every played topic, e.g. /replay'),
-    ParamSpec('exit_at_end', True, 'shut the node down when the bag is played (no loop)'),
-    ParamSpec('wait_for_subscribers', 0, 'start only when every played topic has this many '
-              'subscribers (or after wait_timeout)', '-', minimum=0, maximum=1000),
-    ParamSpec('wait_timeout', 10.0, 'longest wait for subscribers', 's', minimum=0.0),
-)
 
 
 class BagPlayer(Node):
@@ -44,7 +32,7 @@ class BagPlayer(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('bag_player', **kwargs)
-        self.params = declare_parameters(self, PARAMETERS)
+        self.params = declare_parameters(self, PLAYER_SPECS)
         contents = open_bag(self.params['bag_path'])
         if contents.truncated:
             self.get_logger().warning(f'truncated bag: {contents.problem}; playing the '
@@ -53,7 +41,7 @@ class BagPlayer(Node):
         self._messages = [m for m in contents.messages
                           if (not selection or m.topic in selection)]
         if self._messages:
-            t0 = self._messages[0].t_ns + int(self.params['start_offset'] * 1e9)
+            t0 = self._messages[0].t_ns + int(self.params['start_offset_s'] * 1e9)
             self._messages = [m for m in self._messages if m.t_ns >= t0]
         self._pubs = {}
         prefix = self.params['remap_prefix'].rstrip('/')
@@ -84,7 +72,7 @@ class BagPlayer(Node):
         need = self.params['wait_for_subscribers']
         if all(p.get_subscription_count() >= need for p in self._pubs.values()):
             return True
-        return time.monotonic() - self._wait_start > self.params['wait_timeout']
+        return time.monotonic() - self._wait_start > self.params['wait_timeout_s']
 
     def _tick(self) -> None:
         if self.finished:
@@ -94,7 +82,7 @@ class BagPlayer(Node):
                 return
             self._waiting = False
             self._restart()
-        bag_now = self._bag0 + (time.monotonic() - self._wall0) * self.params['rate'] * 1e9
+        bag_now = self._bag0 + (time.monotonic() - self._wall0) * self.params['time_scale'] * 1e9
         while self._index < len(self._messages) and self._messages[self._index].t_ns <= bag_now:
             msg = self._messages[self._index]
             self._pubs[msg.topic].publish(msg.data)
@@ -115,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m lsvls_bringup.player_node --ros-args -p bag_path:=...``."""
     try:
         return run_node(BagPlayer, executable='player', summary=__doc__.splitlines()[0],
-                        specs=PARAMETERS, argv=argv)
+                        specs=PLAYER_SPECS, argv=argv)
     except SystemExit as exc:
         return int(exc.code or 0)
 

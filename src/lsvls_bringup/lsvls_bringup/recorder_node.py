@@ -24,28 +24,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from lsvls_bringup.bag import BagWriter, make_qos, next_split
+from lsvls_bringup.node_params import RECORDER_SPECS
 from lsvls_ros.diagnostics import DiagnosticsReporter
-from lsvls_ros.params import declare_parameters, ParamSpec
+from lsvls_ros.params import declare_parameters
 from lsvls_ros.polled import PolledReader, PolledSubscription, ReceiptClock
 from lsvls_ros.runner import run_node
-
-PARAMETERS = (
-    ParamSpec('bag_path', 'out/lsvls_bag', 'directory of the new bag (must not exist, unless '
-              'split_if_exists)'),
-    ParamSpec('split_if_exists', False, 'when bag_path exists (a restarted recorder), record '
-              'into the next free split bag_path_1, bag_path_2, ...'),
-    ParamSpec('topics', [''], 'topics to record; [""] records every topic discovered'),
-    ParamSpec('exclude', ['/rosout', '/parameter_events'], 'topics never recorded'),
-    ParamSpec('discovery_period', 0.2, 'how often the graph is searched for new topics', 's',
-              minimum=0.01, maximum=10.0),
-    ParamSpec('poll_period', 0.05, 'how often the received messages are taken and written '
-              '(each topic queues up to queue_depth messages in between)', 's',
-              minimum=0.001, maximum=1.0),
-    ParamSpec('queue_depth', 1000, 'messages kept per topic between two polls (a poll that '
-              'finds a queue full is counted as full_takes)', minimum=10, maximum=100000),
-    ParamSpec('flush_period', 0.25, 'bag flush period (crash safety)', 's', minimum=0.05,
-              maximum=60.0),
-)
 
 
 def message_class(type_name: str) -> type:
@@ -59,7 +42,7 @@ class BagRecorder(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('bag_recorder', **kwargs)
-        self.params = declare_parameters(self, PARAMETERS)
+        self.params = declare_parameters(self, RECORDER_SPECS)
         wanted = [t for t in self.params['topics'] if t]
         self._wanted = set(wanted) if wanted else None
         self._exclude = set(self.params['exclude'])
@@ -67,14 +50,14 @@ class BagRecorder(Node):
         if self.params['split_if_exists']:
             path = str(next_split(path))
         self.bag_path = path
-        self._writer = BagWriter(path, flush_period_s=self.params['flush_period'])
+        self._writer = BagWriter(path, flush_period_s=self.params['flush_period_s'])
         self._subs: dict[str, PolledSubscription] = {}
         self._types: dict[str, str] = {}
         self._reader = PolledReader(self)
         self._receipts = ReceiptClock()   # DDS receive times onto the node clock
         self.diagnostics = DiagnosticsReporter(self, 'recorder')
-        self.create_timer(self.params['discovery_period'], self._discover)
-        self.create_timer(self.params['poll_period'], self._poll)
+        self.create_timer(self.params['discovery_period_s'], self._discover)
+        self.create_timer(self.params['poll_period_s'], self._poll)
         self._discover()
         self.get_logger().info(f'recording into {path}')
 
@@ -138,7 +121,7 @@ class BagRecorder(Node):
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m lsvls_bringup.recorder_node --ros-args -p bag_path:=...``."""
     return run_node(BagRecorder, executable='recorder', summary=__doc__.splitlines()[0],
-                    specs=PARAMETERS, argv=argv, lean=True)
+                    specs=RECORDER_SPECS, argv=argv, lean=True)
 
 
 if __name__ == '__main__':

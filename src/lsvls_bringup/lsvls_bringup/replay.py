@@ -62,7 +62,7 @@ def compare_odometry(recorded: BagContents, replayed: BagContents, *,
 def replay(bag: Path, out: Path, *, rig: str = '', rate: float = 1.0,
            timeout_s: float = 600.0) -> tuple[Path, int]:
     """Run the estimator on the bag's camera topics; returns (new bag, exit code)."""
-    from lsvls_ros.site import default_rig_file, params_dir
+    from lsvls_core.paths import default_rig_file, params_dir
 
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(1, 100)))
@@ -84,9 +84,9 @@ def replay(bag: Path, out: Path, *, rig: str = '', rate: float = 1.0,
     player = ProcessGraph([NodeSpec('bag_player', 'lsvls_bringup', 'player',
                                     'lsvls_bringup.player_node',
                                     parameters={'bag_path': str(bag), 'topics': camera_topics,
-                                                'publish_clock': True, 'rate': rate,
+                                                'publish_clock': True, 'time_scale': rate,
                                                 'wait_for_subscribers': 1,
-                                                'wait_timeout': 30.0})],
+                                                'wait_timeout_s': 30.0})],
                           params_dir=params_dir(), log_dir=out / 'replay_logs')
     code = 0
     try:

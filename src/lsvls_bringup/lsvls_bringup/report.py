@@ -892,7 +892,7 @@ def offline_presets_section(contents: BagContents, site: Site) -> str:
     said so; this never raises for the bag's contents.
     """
     from lsvls_bringup.offline import run_ekf_on_markers
-    from lsvls_ros.site import params_dir
+    from lsvls_core.paths import params_dir
 
     lines = []
     if contents.by_topic('/winder/markers'):
@@ -1068,7 +1068,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--settle', type=float, default=SETTLE_S,
                         help=f'seconds of odometry skipped at the start (default {SETTLE_S})')
     args = parser.parse_args(argv)
-    from lsvls_ros.site import default_rig_file
+    from lsvls_core.paths import default_rig_file
     try:
         site = load_site(args.rig or default_rig_file())
         bags = bag_splits(args.bag[0]) if len(args.bag) == 1 else args.bag

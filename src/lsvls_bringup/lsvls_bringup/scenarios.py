@@ -2,7 +2,7 @@
 closed loop without ROS (``lsvls_bringup.closed_loop``) and scored against the goals.
 
 A scenario is a set of ``SimParams`` overrides on top of the camera model that
-params/wiimote_driver.yaml ships (``REALISM_OFF``), optionally a route speed, and optionally
+params/wiimote_driver.yaml ships (``SimParams()``), optionally a route speed, and optionally
 a camera that dies while it is one of only two awake. Every run is scored on the published
 odometry after the first ``SETTLE_S`` s (``score_run``):
 
@@ -88,9 +88,9 @@ GOALS = (
 
 @dataclass(frozen=True)
 class Scenario:
-    """A named condition: ``sim`` overrides of ``SimParams`` (on the shipped ``REALISM_OFF``
-    model, or on the realistic code defaults with ``realistic_base``), the route speed
-    ``speed_mps`` (m/s; None = the rig's), and ``kill_in_pair_after_s`` (s; see
+    """A named condition: ``sim`` overrides of ``SimParams`` (on the shipped model,
+    ``SimParams()``, or with ``realistic_base`` on it with the ``REALISTIC`` values), the
+    route speed ``speed_mps`` (m/s; None = the rig's), and ``kill_in_pair_after_s`` (s; see
     ``closed_loop``).
     """
 
@@ -103,9 +103,9 @@ class Scenario:
 
     def sim_params(self):
         """The ``SimParams`` of this scenario."""
-        from wiimote_driver.sim_backend import REALISM_OFF, SimParams
+        from wiimote_driver.sim_backend import REALISTIC, SimParams
 
-        base = {} if self.realistic_base else dict(REALISM_OFF)
+        base = dict(REALISTIC) if self.realistic_base else {}
         return SimParams(**{**base, **self.sim})
 
 
@@ -284,11 +284,16 @@ def _setup(mode: str | None = None) -> None:
     ``measurement_mode`` instead of the files' one (``markers`` runs the triangulated
     chain, ``pixels`` the pixel front end).
     """
-    from ekf_tracker.ekf_node import config_from_params, pixel_configs
-    from lsvls_bringup.closed_loop import node_rates, scheduler_config
-    from lsvls_bringup.offline import ekf_parameters
+    from ekf_tracker.params import config_from_params, pixel_configs
+    from lsvls_bringup.closed_loop import node_rates
+    from lsvls_bringup.core_configs import (
+        ekf_parameters,
+        scheduler_config,
+        sync_config,
+        triangulator_config,
+    )
+    from lsvls_core.paths import default_rig_file, params_dir
     from lsvls_core.rig import load_site
-    from lsvls_ros.site import default_rig_file, params_dir
 
     site = load_site(default_rig_file())
     values = ekf_parameters('tuned', params_dir())
@@ -298,7 +303,8 @@ def _setup(mode: str | None = None) -> None:
     _WORKER.clear()
     _WORKER.update(site=site, mode=mode, ekf=config_from_params(values, site.markers),
                    pixels=pixel_configs(values, site) if mode == 'pixels' else None,
-                   sched=scheduler_config(params_dir()), rates=node_rates(params_dir()))
+                   sched=scheduler_config(params_dir()), rates=node_rates(params_dir()),
+                   sync=sync_config(params_dir()), tri=triangulator_config(params_dir()))
 
 
 def run_scenario(scenario: Scenario, duration_s: float, seed: int = SEED) -> dict[str, Any]:
@@ -316,7 +322,8 @@ def run_scenario(scenario: Scenario, duration_s: float, seed: int = SEED) -> dic
     run = run_closed_loop(site, _WORKER['ekf'], _WORKER['sched'], scenario.sim_params(),
                           duration_s=duration_s, seed=seed, rates=_WORKER['rates'],
                           kill_in_pair_after_s=scenario.kill_in_pair_after_s,
-                          pixels=_WORKER['pixels'])
+                          pixels=_WORKER['pixels'], sync_cfg=_WORKER['sync'],
+                          tri_cfg=_WORKER['tri'])
     metrics = score_run(run, site.route)
     window = run.awake_s[run.awake_s[:, 0] >= SETTLE_S]
     t_meas = run.t[run.from_measurement]

@@ -72,19 +72,20 @@ def run_simulated_pipeline(site: Site, config: EkfConfig, *, duration_s: float, 
                            burn_in_s: float = 5.0, sim_params=None) -> PipelineRun:
     """One run of ``duration_s`` s with noise seed ``seed`` (see the module doc)."""
     from camera_scheduler.simulation import simulate
+    from lsvls_bringup import core_configs
     from triangulation.sync import FrameSynchroniser
     from triangulation.triangulate import Triangulator
-    from wiimote_driver.sim_backend import REALISM_OFF, ScriptedTruth, SimParams, SimulatedWiimote
+    from wiimote_driver.sim_backend import ScriptedTruth, SimulatedWiimote
 
     # default: the camera model as params/wiimote_driver.yaml ships it
-    params = sim_params or SimParams(**REALISM_OFF)
+    params = sim_params or core_configs.sim_params(site)
     route = site.route
     schedule = simulate(site, laps=duration_s / route.lap_period,
                         wake_delay_s=params.wake_delay_s, seed=seed)
     truth = ScriptedTruth(route, site.markers)
     cameras = {c.camera_id: SimulatedWiimote(c, truth, params, seed=seed) for c in site.cameras}
-    sync = FrameSynchroniser(site.camera_ids)
-    tri = Triangulator(site)
+    sync = FrameSynchroniser(site.camera_ids, core_configs.sync_config())
+    tri = Triangulator(site, core_configs.triangulator_config())
     ekf = WinderEkf(config)
     awake = {cid: True for cid in cameras}
     rows, nis = [], []
@@ -159,9 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--burn-in', type=float, default=5.0)
     parser.add_argument('--rig', default='', help='rig file (default params/rig.yaml)')
     args = parser.parse_args(argv)
-    from lsvls_bringup.offline import ekf_config
+    from lsvls_bringup.core_configs import ekf_config
+    from lsvls_core.paths import default_rig_file, params_dir
     from lsvls_core.rig import load_site
-    from lsvls_ros.site import default_rig_file, params_dir
 
     site = load_site(args.rig or default_rig_file())
     config = ekf_config(site, args.preset, params_dir(), mode='markers')

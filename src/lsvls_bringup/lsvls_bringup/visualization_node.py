@@ -24,21 +24,13 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from lsvls_bringup.node_params import VISUALIZATION_SPECS
 from lsvls_ros.conversions import stamp_to_seconds
-from lsvls_ros.params import declare_parameters, ParamSpec
+from lsvls_ros.params import declare_parameters
 from lsvls_ros.polled import PolledReader
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
-
-PARAMETERS = (
-    ParamSpec('rig_file', '', "site/rig file; '' = params/rig.yaml", read_only=True),
-    ParamSpec('publish_rate', 2.0, 'MarkerArray rate', 'Hz', minimum=0.1, maximum=50.0),
-    ParamSpec('path_length', 2000, 'poses kept in /winder/path', '-', minimum=10,
-              maximum=100000),
-    ParamSpec('path_period', 0.1, 'time between two path samples', 's', minimum=0.0,
-              maximum=10.0),
-)
 
 #: Odometry and marker messages kept between two publishes (100 Hz for 2 s).
 INPUT_QUEUE_DEPTH = 200
@@ -53,7 +45,7 @@ class VisualizationNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('lsvls_visualization', **kwargs)
-        self.params = declare_parameters(self, PARAMETERS)
+        self.params = declare_parameters(self, VISUALIZATION_SPECS)
         self.site = load_rig_parameter(self.params['rig_file'])
         self.states = {cam.camera_id: 'awake' for cam in self.site.cameras}
         self.markers: list[Point] = []
@@ -67,7 +59,7 @@ class VisualizationNode(Node):
         self._reader = PolledReader(self)
         self._inputs: list = []
         self._published = False
-        self.create_timer(1.0 / self.params['publish_rate'], self._publish)
+        self.create_timer(1.0 / self.params['publish_rate_hz'], self._publish)
 
     def watched(self) -> bool:
         """Whether anything subscribes to /lsvls/visualization or /winder/path."""
@@ -102,7 +94,7 @@ class VisualizationNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         t = stamp_to_seconds(msg.header.stamp)
-        if t - self._last_path_t < self.params['path_period'] - 1e-6:
+        if t - self._last_path_t < self.params['path_period_s'] - 1e-6:
             return
         self._last_path_t = t
         pose = PoseStamped(header=msg.header, pose=msg.pose.pose)
@@ -189,7 +181,7 @@ class VisualizationNode(Node):
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m lsvls_bringup.visualization_node``."""
     return run_node(VisualizationNode, executable='visualization',
-                    summary=__doc__.splitlines()[0], specs=PARAMETERS, argv=argv)
+                    summary=__doc__.splitlines()[0], specs=VISUALIZATION_SPECS, argv=argv)
 
 
 if __name__ == '__main__':

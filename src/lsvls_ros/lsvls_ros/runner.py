@@ -13,7 +13,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from lsvls_core.config import ConfigError
-from lsvls_ros.params import describe_parameters, ParameterError, ParamSpec
+from lsvls_core.params import describe_parameters, ParameterError, ParamSpec
 
 
 def wants_help(argv: Sequence[str]) -> bool:

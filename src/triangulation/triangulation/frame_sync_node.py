@@ -18,58 +18,19 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool
 
+from lsvls_core.params import config_from_values
 from lsvls_ros.conversions import camera_id_from_frame, polygon_to_blobs, stamp_to_seconds
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
-from lsvls_ros.params import declare_parameters, ParamSpec
+from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 from triangulation.conversions import frame_set_to_cloud
-from triangulation.sync import FrameSynchroniser
+from triangulation.params import FRAME_SYNC_SPECS
+from triangulation.sync import FrameSynchroniser, SyncConfig
 
 NODE_NAME = 'frame_sync'
 
-SPECS = (
-    ParamSpec('rig_file', '', "site file (params/rig.yaml format); '' = the default rig",
-              read_only=True),
-    ParamSpec('period', 0.01, 'nominal camera frame period', 's', 1e-4, 1.0, read_only=True),
-    ParamSpec('slop', 0.0075, 'a camera joins a set when it has a frame this close to the '
-              'epoch', 's', 1e-4, 0.1),
-    ParamSpec('max_wait', 0.05, 'longest stream time a set waits for a late awake camera', 's',
-              0.0, 1.0),
-    ParamSpec('max_interp_gap', 0.035, 'longest gap between two frames that are interpolated',
-              's', 0.0, 1.0),
-    ParamSpec('compensate', True, 'correct stamps with the clock model and interpolate each '
-              'camera to the set epoch (false = nearest frame, raw stamps)'),
-    ParamSpec('min_cameras', 2, 'sets with fewer cameras that have blobs are not published',
-              '-', 1, 64),
-    ParamSpec('track_gate_px', 25.0, 'largest blob motion between consecutive frames', 'px',
-              0.0, 1000.0),
-    ParamSpec('reset_gap', 0.5, 'a camera silent this long restarts its clock model', 's',
-              0.01, 100.0),
-    ParamSpec('max_future', 0.5, 'frames stamped further ahead of the node clock are dropped',
-              's', 0.0, 100.0),
-    ParamSpec('max_age', 2.0, 'frames stamped longer ago than this are dropped', 's', 0.0,
-              1e6),
-    ParamSpec('clock_window', 200.0, 'effective number of frames in the clock fit', 'frames',
-              2.0, 1e6),
-    ParamSpec('jitter_guess', 0.001, 'initial stamp jitter (outlier gate until learnt)', 's',
-              1e-6, 0.1),
-    ParamSpec('drift_prior_ppm', 200.0, 'one-sigma prior on a camera clock drift', 'ppm', 0.0,
-              1e5),
-    ParamSpec('outlier_sigma', 4.0, 'stamps further from the clock line than this many jitter '
-              'sigmas stay out of the fit', '-', 1.0, 100.0),
-    ParamSpec('max_uncompensated_skew', 0.002, 'a frame that can be neither interpolated nor '
-              'extrapolated (first frame after waking) joins a set only this close to its epoch',
-              's', 0.0, 0.1),
-    ParamSpec('max_blobs', 4, 'frames with more blobs are dropped', '-', 1, 64),
-    ParamSpec('max_sets_per_wakeup', 2, 'a wake-up that completes more sets (a backlog) '
-              'publishes only the newest this many; the others are counted as sets_shed', '-',
-              1, 1000),
-    ParamSpec('frame_id', 'map', 'frame_id of /ir_frames'),
-    ParamSpec('warn_throttle', 5.0, 'least interval between two warnings about dropped input',
-              's', 0.0, 3600.0),
-)
 
 #: counters that mean input was dropped (warned about, throttled)
 DROP_KEYS = ('unknown_camera', 'bad_stamp', 'future_stamp', 'stale_stamp',
@@ -83,19 +44,16 @@ class FrameSyncNode(Node):
     def __init__(self, **kwargs) -> None:
         """``kwargs`` go to rclpy's Node (context, parameter_overrides, ...)."""
         super().__init__(NODE_NAME, **kwargs)
-        p = declare_parameters(self, SPECS)
+        p = declare_parameters(self, FRAME_SYNC_SPECS)
         self.site = load_rig_parameter(p['rig_file'])
         self.frame_id = p['frame_id']
         self.max_sets_per_wakeup = p['max_sets_per_wakeup']
-        self.warn_throttle = p['warn_throttle']
-        self.sync = FrameSynchroniser(
-            self.site.camera_ids, period=p['period'], slop=p['slop'], max_wait=p['max_wait'],
-            max_interp_gap=p['max_interp_gap'], compensate=p['compensate'],
-            min_cameras=p['min_cameras'], track_gate_px=p['track_gate_px'],
-            reset_gap=p['reset_gap'], max_future=p['max_future'], max_age=p['max_age'],
-            clock_window=p['clock_window'], jitter_guess=p['jitter_guess'],
-            drift_prior_ppm=p['drift_prior_ppm'], outlier_sigma=p['outlier_sigma'],
-            max_blobs=p['max_blobs'], max_uncompensated_skew=p['max_uncompensated_skew'])
+        self.warn_throttle = p['warn_throttle_s']
+        try:
+            config = config_from_values(SyncConfig, p)
+        except ValueError as exc:
+            raise ParameterError(f'node {NODE_NAME!r}: {exc}') from exc
+        self.sync = FrameSynchroniser(self.site.camera_ids, config)
         self.diag = DiagnosticsReporter(self, 'synchroniser')
         self._warnings = ThrottledWarnings(self)
         self.diag.counters = self.sync.counters
@@ -234,7 +192,7 @@ class FrameSyncNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point (ros2 run triangulation frame_sync)."""
-    return run_node(FrameSyncNode, executable=NODE_NAME, specs=SPECS, argv=argv,
+    return run_node(FrameSyncNode, executable=NODE_NAME, specs=FRAME_SYNC_SPECS, argv=argv,
                     summary='Groups the IR frames of free-running cameras into synchronised '
                             'frame sets on /ir_frames.')
 

@@ -48,6 +48,9 @@ from typing import Iterable
 
 import numpy as np
 
+from lsvls_core.params import default_of as _d
+from triangulation.params import FRAME_SYNC_SPECS
+
 NOMINAL_PERIOD_S = 0.01
 EMPTY_BLOBS = np.zeros((0, 3))
 EMPTY_BLOBS.setflags(write=False)
@@ -292,60 +295,89 @@ class _CameraState:
     pending: tuple[float, np.ndarray] | None = None
 
 
-class FrameSynchroniser:
-    """Groups per-camera frames into synchronised ``FrameSet`` s (see module doc).
+@dataclass(frozen=True)
+class SyncConfig:
+    """Settings of ``FrameSynchroniser``; the defaults are the frame_sync node's
+    (``triangulation.params.FRAME_SYNC_SPECS``).
 
-    Parameters
-    ----------
-    camera_ids : the ids of the rig's cameras; frames from others are dropped
-    period : nominal frame period, s (Wiimote: 0.01)
-    slop : a camera joins a set when it has a frame within ``slop`` s of the epoch
-    max_wait : longest time (s, stream time) a set waits for a late camera
-    max_interp_gap : longest gap (s) between two frames that are interpolated
-    compensate : False = nearest frame, raw stamps (the baseline without skew
-        compensation)
-    min_cameras : sets with fewer cameras that have blobs are not emitted
-    width, height : image size in pixels, blobs outside [0, width] x [0, height]
-        are dropped
+    period_s : nominal frame period, s (Wiimote: 0.01)
+    slop_s : a camera joins a set when it has a frame within this many s of the epoch
+    max_wait_s : longest time (s, stream time) a set waits for a late camera
+    max_interp_gap_s : longest gap (s) between two frames that are interpolated
+    compensate : False = nearest frame, raw stamps (the baseline without skew compensation)
+    min_cameras_per_set : sets with fewer cameras that have blobs are not emitted
+    width_px, height_px : image size; blobs outside [0, width] x [0, height] are dropped
     max_blobs : frames with more blobs are dropped (Wiimote: 4)
-    max_size : largest valid blob size
+    max_size : largest valid blob size (Wiimote size units, 1..15)
     track_gate_px : largest pixel motion of a blob between consecutive frames
-    reset_gap : a camera silent this long (s) restarts its clock model
-    max_future, max_age : with ``receive_time``, frames stamped more than
-        ``max_future`` s after it or more than ``max_age`` s before it are dropped
-    clock_window : effective number of frames in the clock fit
-    jitter_guess : initial stamp jitter (s), sets the outlier gate until learnt
+    reset_gap_s : a camera silent this long (s) restarts its clock model
+    max_future_s, max_age_s : with ``receive_time``, frames stamped more than
+        ``max_future_s`` after it or more than ``max_age_s`` before it are dropped
+    clock_window_frames : effective number of frames in the clock fit
+    jitter_guess_s : initial stamp jitter (s), sets the outlier gate until learnt
     drift_prior_ppm : one-sigma prior on the clock drift, ppm
     outlier_sigma : stamps further from the clock line (in jitter sigmas) stay out of the fit
-    max_uncompensated_skew : with ``compensate``, an observation that can be neither
+    max_uncompensated_skew_s : with ``compensate``, an observation that can be neither
         interpolated nor extrapolated (a camera's first frame after waking) is left out
         of the set when its frame is further than this (s) from the epoch
     """
 
-    def __init__(self, camera_ids: Iterable[int], *, period: float = NOMINAL_PERIOD_S,
-                 slop: float = 0.0075, max_wait: float = 0.05, max_interp_gap: float = 0.035,
-                 compensate: bool = True, min_cameras: int = 2, width: float = 1024.0,
-                 height: float = 768.0, max_blobs: int = 4, max_size: float = 15.0,
-                 track_gate_px: float = 25.0, reset_gap: float = 0.5, max_future: float = 0.5,
-                 max_age: float = 2.0, clock_window: float = 200.0,
-                 jitter_guess: float = 1e-3, drift_prior_ppm: float = 200.0,
-                 outlier_sigma: float = 4.0, max_uncompensated_skew: float = 0.002) -> None:
-        if not period > 0 or not slop > 0 or not max_wait >= 0:
-            raise ValueError('period and slop must be positive, max_wait >= 0')
-        self.period = period
-        self.slop = slop
-        self.max_wait = max_wait
-        self.max_interp_gap = max_interp_gap
-        self.max_uncompensated_skew = max_uncompensated_skew
-        self.compensate = compensate
-        self.min_cameras = min_cameras
-        self.width, self.height = width, height
-        self.max_blobs = max_blobs
-        self.max_size = max_size
-        self.track_gate_px = track_gate_px
-        self.reset_gap = reset_gap
-        self.max_future = max_future
-        self.max_age = max_age
+    period_s: float = _d(FRAME_SYNC_SPECS, 'period_s')
+    slop_s: float = _d(FRAME_SYNC_SPECS, 'slop_s')
+    max_wait_s: float = _d(FRAME_SYNC_SPECS, 'max_wait_s')
+    max_interp_gap_s: float = _d(FRAME_SYNC_SPECS, 'max_interp_gap_s')
+    compensate: bool = _d(FRAME_SYNC_SPECS, 'compensate')
+    min_cameras_per_set: int = _d(FRAME_SYNC_SPECS, 'min_cameras_per_set')
+    width_px: float = 1024.0
+    height_px: float = 768.0
+    max_blobs: int = _d(FRAME_SYNC_SPECS, 'max_blobs')
+    max_size: float = 15.0
+    track_gate_px: float = _d(FRAME_SYNC_SPECS, 'track_gate_px')
+    reset_gap_s: float = _d(FRAME_SYNC_SPECS, 'reset_gap_s')
+    max_future_s: float = _d(FRAME_SYNC_SPECS, 'max_future_s')
+    max_age_s: float = _d(FRAME_SYNC_SPECS, 'max_age_s')
+    clock_window_frames: float = _d(FRAME_SYNC_SPECS, 'clock_window_frames')
+    jitter_guess_s: float = _d(FRAME_SYNC_SPECS, 'jitter_guess_s')
+    drift_prior_ppm: float = _d(FRAME_SYNC_SPECS, 'drift_prior_ppm')
+    outlier_sigma: float = _d(FRAME_SYNC_SPECS, 'outlier_sigma')
+    max_uncompensated_skew_s: float = _d(FRAME_SYNC_SPECS, 'max_uncompensated_skew_s')
+
+    def __post_init__(self) -> None:
+        if not self.period_s > 0 or not self.slop_s > 0 or not self.max_wait_s >= 0:
+            raise ValueError('frame sync: period_s and slop_s must be positive, '
+                             'max_wait_s >= 0')
+        if not self.min_cameras_per_set >= 1 or not self.max_blobs >= 1:
+            raise ValueError('frame sync: min_cameras_per_set and max_blobs must be >= 1')
+
+
+class FrameSynchroniser:
+    """Groups per-camera frames into synchronised ``FrameSet`` s (see module doc).
+
+    camera_ids : the ids of the rig's cameras; frames from others are dropped;
+    config : the settings (``SyncConfig``; None = the node's defaults)
+    """
+
+    def __init__(self, camera_ids: Iterable[int], config: SyncConfig | None = None) -> None:
+        config = config or SyncConfig()
+        self.config = config
+        self.period = period = config.period_s
+        self.slop = config.slop_s
+        self.max_wait = config.max_wait_s
+        self.max_interp_gap = config.max_interp_gap_s
+        self.max_uncompensated_skew = config.max_uncompensated_skew_s
+        self.compensate = config.compensate
+        self.min_cameras = config.min_cameras_per_set
+        self.width, self.height = config.width_px, config.height_px
+        self.max_blobs = config.max_blobs
+        self.max_size = config.max_size
+        self.track_gate_px = config.track_gate_px
+        self.reset_gap = config.reset_gap_s
+        self.max_future = config.max_future_s
+        self.max_age = config.max_age_s
+        clock_window = config.clock_window_frames
+        drift_prior_ppm = config.drift_prior_ppm
+        jitter_guess = config.jitter_guess_s
+        outlier_sigma = config.outlier_sigma
         forgetting = 1.0 - 1.0 / max(clock_window, 2.0)
         sigma_b = period * drift_prior_ppm * 1e-6
         prior_weight = (jitter_guess / sigma_b) ** 2 if sigma_b > 0 else 1e12

@@ -1,6 +1,6 @@
 """Triangulating the three winder markers of a frame set into the pose (ROS-free).
 
-``Triangulator(site, pixel_sigma).solve(frame_set)`` runs correspondence,
+``Triangulator(site, config).solve(frame_set)`` runs correspondence,
 labelling (``triangulation.correspondence``), N-view refinement with a
 reprojection gate, the marker covariances (J^T Sigma_px^-1 J)^-1 and the pose
 (x, y, z, theta) of paper eqs. 4-5 with its covariance through
@@ -25,6 +25,7 @@ from typing import Iterable
 import numpy as np
 
 from lsvls_core.markers import pose_covariance, pose_from_markers
+from lsvls_core.params import default_of as _d
 from lsvls_core.rig import Site
 from triangulation.correspondence import camera_slots, find_clusters, label_markers
 from triangulation.geometry import (
@@ -34,12 +35,10 @@ from triangulation.geometry import (
     project_batch,
     refine_points,
 )
+from triangulation.params import TRIANGULATOR_SPECS
 from triangulation.pixel_noise import PixelNoiseConfig, PixelNoiseEstimator
 from triangulation.sync import FrameSet
-from triangulation.time_offsets import DEFAULT_PRIOR_SIGMA_S, TimeOffsetEstimator
-
-#: Default pixel noise, px: 0.5 px Gaussian plus integer rounding (1/12 px^2).
-DEFAULT_PIXEL_SIGMA = math.sqrt(0.5 ** 2 + 1.0 / 12.0)
+from triangulation.time_offsets import TimeOffsetEstimator
 
 
 @dataclass(frozen=True)
@@ -81,43 +80,83 @@ class TriangulationResult:
                      for row in self.signature.tolist())
 
 
-class Triangulator:
-    """Markers and pose from frame sets of any number of cameras of ``site``.
+@dataclass(frozen=True)
+class TriangulatorConfig:
+    """Settings of ``Triangulator``; the defaults are the triangulator node's
+    (``triangulation.params.TRIANGULATOR_SPECS``).
 
-    Parameters
-    ----------
-    site : the rig (cameras' P) and the marker layout
-    pixel_sigma : one-sigma pixel noise (px) of a blob centre, isotropic
+    pixel_sigma_px : one-sigma pixel noise of a blob centre, isotropic
     epipolar_gate_px : largest symmetric epipolar distance of a candidate pair
     reprojection_gate_px : largest reprojection error of a view in a marker
     geometry_tolerance_m : largest mismatch of a marker distance to the layout
-    z_range : (min, max) world z (m) where markers can be
+    z_min_m, z_max_m : world z range where markers can be
     max_blobs : blobs per camera beyond this make the camera's observation invalid
     refine_iterations : Gauss-Newton iterations
     track_gate_px : correspondences of a set are first taken from the markers of
         the previous set (predicted at constant velocity) when every blob lies
         within this many pixels of its prediction; 0 disables tracking, and the
         full search (``triangulation.correspondence``) is the fallback
-    track_max_gap : longest time (s) between two sets for tracking
-    time_offset_prior_s : prior sigma (s) of the per-camera stamp-offset estimation
+    track_max_gap_s : longest time between two sets for tracking
+    time_offset_prior_s : prior sigma of the per-camera stamp-offset estimation
         (``triangulation.time_offsets``, tracked sets only); 0 = no estimation and no
         correction (nor with track_gate_px 0)
-    pixel_noise : the online estimate of each camera's pixel noise from the residuals
-        (``triangulation.pixel_noise``), which weights the views and scales the
-        covariances; the pixel gates above are for ``pixel_sigma`` and widen by the
-        noisiest camera of a set (estimated / assumed sigma, at least 1); None = the
-        defaults; ``rate`` 0 = ``pixel_sigma`` for every camera and fixed gates
+    noise_adaptation_rate, noise_floor_px, noise_ceiling_px : the online estimate of each
+        camera's pixel noise from the residuals (``triangulation.pixel_noise``), which
+        weights the views and scales the covariances; the pixel gates above are for
+        ``pixel_sigma_px`` and widen by the noisiest camera of a set (estimated / assumed
+        sigma, at least 1); rate 0 = ``pixel_sigma_px`` for every camera and fixed gates
     """
 
-    def __init__(self, site: Site, pixel_sigma: float = DEFAULT_PIXEL_SIGMA, *,
-                 epipolar_gate_px: float = 4.0, reprojection_gate_px: float = 4.0,
-                 geometry_tolerance_m: float = 0.03, z_range: tuple[float, float] = (-1.0, 3.0),
-                 max_blobs: int = 4, refine_iterations: int = 1, track_gate_px: float = 8.0,
-                 track_max_gap: float = 0.05,
-                 time_offset_prior_s: float = DEFAULT_PRIOR_SIGMA_S,
-                 pixel_noise: PixelNoiseConfig | None = None) -> None:
-        if not pixel_sigma > 0:
-            raise ValueError('pixel_sigma must be positive')
+    pixel_sigma_px: float = _d(TRIANGULATOR_SPECS, 'pixel_sigma_px')
+    epipolar_gate_px: float = _d(TRIANGULATOR_SPECS, 'epipolar_gate_px')
+    reprojection_gate_px: float = _d(TRIANGULATOR_SPECS, 'reprojection_gate_px')
+    geometry_tolerance_m: float = _d(TRIANGULATOR_SPECS, 'geometry_tolerance_m')
+    z_min_m: float = _d(TRIANGULATOR_SPECS, 'z_min_m')
+    z_max_m: float = _d(TRIANGULATOR_SPECS, 'z_max_m')
+    max_blobs: int = _d(TRIANGULATOR_SPECS, 'max_blobs')
+    refine_iterations: int = _d(TRIANGULATOR_SPECS, 'refine_iterations')
+    track_gate_px: float = _d(TRIANGULATOR_SPECS, 'track_gate_px')
+    track_max_gap_s: float = _d(TRIANGULATOR_SPECS, 'track_max_gap_s')
+    time_offset_prior_s: float = _d(TRIANGULATOR_SPECS, 'time_offset_prior_s')
+    noise_adaptation_rate: float = _d(TRIANGULATOR_SPECS, 'noise_adaptation_rate')
+    noise_floor_px: float = _d(TRIANGULATOR_SPECS, 'noise_floor_px')
+    noise_ceiling_px: float = _d(TRIANGULATOR_SPECS, 'noise_ceiling_px')
+
+    def __post_init__(self) -> None:
+        if not self.pixel_sigma_px > 0:
+            raise ValueError('triangulator: pixel_sigma_px must be positive')
+        if not self.z_min_m < self.z_max_m:
+            raise ValueError('triangulator: z_min_m must be below z_max_m')
+        _ = self.pixel_noise   # PixelNoiseConfig checks the pixel noise settings
+
+    @property
+    def pixel_noise(self) -> PixelNoiseConfig:
+        """The settings of the online pixel noise estimate."""
+        return PixelNoiseConfig(rate=self.noise_adaptation_rate, floor_px=self.noise_floor_px,
+                                ceiling_px=self.noise_ceiling_px)
+
+
+class Triangulator:
+    """Markers and pose from frame sets of any number of cameras of ``site``.
+
+    site : the rig (cameras' P) and the marker layout
+    config : the settings (``TriangulatorConfig``; None = the node's defaults)
+    """
+
+    def __init__(self, site: Site, config: TriangulatorConfig | None = None) -> None:
+        config = config or TriangulatorConfig()
+        self.config = config
+        pixel_sigma = config.pixel_sigma_px
+        epipolar_gate_px = config.epipolar_gate_px
+        reprojection_gate_px = config.reprojection_gate_px
+        geometry_tolerance_m = config.geometry_tolerance_m
+        z_range = (config.z_min_m, config.z_max_m)
+        max_blobs = config.max_blobs
+        refine_iterations = config.refine_iterations
+        track_gate_px = config.track_gate_px
+        track_max_gap = config.track_max_gap_s
+        time_offset_prior_s = config.time_offset_prior_s
+        pixel_noise = config.pixel_noise
         self.site = site
         self.pixel_sigma = float(pixel_sigma)
         self.epipolar_gate_px = epipolar_gate_px

@@ -20,21 +20,14 @@ import sys
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 from wiimote_driver.driver_node import WiimoteDriverNode
+from wiimote_driver.params import MULTI_DRIVER_SPECS
 
 HOST_NAME = 'wiimote_drivers'
 
-SPECS = (
-    ParamSpec('camera_ids', [0], 'cameras to run; [] or [0] = every camera of the rig',
-              read_only=True),
-    ParamSpec('rig_file', '', "site/rig file; '' = the default params/rig.yaml",
-              read_only=True),
-    ParamSpec('poll_rate_hz', 250.0, 'rate of the shared timer that collects due frames',
-              'Hz', minimum=10.0, maximum=2000.0, read_only=True),
-)
 
 
 class MultiDriverHost(Node):
@@ -42,7 +35,7 @@ class MultiDriverHost(Node):
 
     def __init__(self) -> None:
         super().__init__(HOST_NAME)
-        p = declare_parameters(self, SPECS)
+        p = declare_parameters(self, MULTI_DRIVER_SPECS)
         site = load_rig_parameter(p['rig_file'])
         ids = [int(i) for i in p['camera_ids'] if int(i) != 0] or list(site.camera_ids)
         unknown = [i for i in ids if i not in site.camera_ids]
@@ -89,7 +82,8 @@ class MultiDriverHost(Node):
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m wiimote_driver.multi_driver``."""
     return run_node(MultiDriverHost, executable='wiimote_multi_driver',
-                    summary='\n\n'.join(__doc__.split('\n\n')[:3]), specs=SPECS, argv=argv)
+                    summary='\n\n'.join(__doc__.split('\n\n')[:3]),
+                    specs=MULTI_DRIVER_SPECS, argv=argv)
 
 
 if __name__ == '__main__':

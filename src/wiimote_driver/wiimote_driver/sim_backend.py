@@ -73,17 +73,18 @@ MAX_BLOB_SIZE = 15
 #: Seed tag of the second per-frame generator (size noise, static and world ghosts).
 _TAG_AUX = 0xA0C
 
-#: The values that switch off every source of ``SimParams`` whose code default is on
-#: (its realistic value) but which params/wiimote_driver.yaml ships off, because the
-#: estimator is not yet shown to hold its accuracy under them.
-REALISM_OFF: dict[str, float] = {
-    'pixel_noise_camera_spread': 0.0,
-    'pixel_noise_size_exponent': 0.0,
-    'blob_size_noise': 0.0,
-    'static_ghosts_mean': 0.0,
-    'mandrel_radius_m': 0.0,
-    'burst_loss_fraction': 0.0,
-    'late_burst_rate_hz': 0.0,
+#: The realistic values of the sources ``SimParams`` (and so the driver's parameters and
+#: params/wiimote_driver.yaml) ships off, because the estimator is not yet shown to hold
+#: its accuracy under them; the scenario suite's realistic scenarios switch them on. Their
+#: sources are in ``SimParams``' docstring and docs/wiimote_driver.md.
+REALISTIC: dict[str, float] = {
+    'pixel_noise_camera_spread': 0.2,
+    'pixel_noise_size_exponent': 1.0,
+    'blob_size_noise': 0.5,
+    'static_ghosts_mean': 0.3,
+    'mandrel_radius_m': 1.5,
+    'burst_loss_fraction': 0.01,
+    'late_burst_rate_hz': 0.05,
 }
 
 
@@ -153,25 +154,25 @@ class SimParams:
     clock_offset_s: float | None = None
     clock_offset_sigma_s: float = 0.002
     pixel_noise_px: float = 0.5
-    pixel_noise_camera_spread: float = 0.2
-    pixel_noise_size_exponent: float = 1.0
+    pixel_noise_camera_spread: float = 0.0   # realistic: REALISTIC
+    pixel_noise_size_exponent: float = 0.0   # realistic: REALISTIC
     pixel_noise_ref_size: float = 2.5
     quantize: bool = True
     blob_size_at_1m: float = 8.0
-    blob_size_noise: float = 0.5
+    blob_size_noise: float = 0.0   # realistic: REALISTIC
     blob_miss_prob: float = 0.0
     ghost_prob: float = 0.0
-    static_ghosts_mean: float = 0.3
+    static_ghosts_mean: float = 0.0   # realistic: REALISTIC
     static_ghost_visible_prob: float = 0.9
     world_ghosts_m: tuple[tuple[float, float, float], ...] = ()
-    mandrel_radius_m: float = 1.5
+    mandrel_radius_m: float = 0.0   # realistic: REALISTIC
     mandrel_centre_xy: tuple[float, float] = (0.0, 0.0)
     mandrel_bottom_m: float = 0.0
     mandrel_top_m: float = 1.0
     dropout_prob: float = 0.01
-    burst_loss_fraction: float = 0.01
+    burst_loss_fraction: float = 0.0   # realistic: REALISTIC
     burst_loss_mean_s: float = 0.5
-    late_burst_rate_hz: float = 0.05
+    late_burst_rate_hz: float = 0.0   # realistic: REALISTIC
     late_burst_mean_s: float = 0.1
     camera_events: tuple[CameraEvent, ...] = ()
     latency_mean_s: float = 0.010

@@ -24,63 +24,20 @@ from std_srvs.srv import SetBool
 
 from lsvls_ros.conversions import pose_covariance_6x6, state_from_odometry
 from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, ThrottledWarnings, WARN
-from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.polled import PolledReader
 from lsvls_ros.qos import RELIABLE_QOS
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 from winder_controller.control_law import CommandLimits, ControlGains, Mode
 from winder_controller.controller_core import CoreOutput, SIGNAL_FIELDS, WinderControllerCore
+from winder_controller.params import CONTROLLER_SPECS
 from winder_controller.ros_util import shutdown_safe
 from winder_controller.watchdog import OdometryWatchdog
 
 NODE_NAME = 'winder_controller'
 
-_G, _L = ControlGains(), CommandLimits()   # the defaults live in the core's dataclasses
 
-SPECS = (
-    ParamSpec('rig_file', '', "site file with the route; '' = params/rig.yaml", read_only=True),
-    ParamSpec('route_radius', 0.0, "route radius override (0 = the rig file's)", 'm', 0.0,
-              1000.0, read_only=True),
-    ParamSpec('lap_period', 0.0, "lap period override (0 = the rig file's, 17.94 s by "
-              'default)', 's', 0.0, 100000.0, read_only=True),
-    ParamSpec('control_rate', 50.0, 'cmd_vel and control_signals rate', 'Hz', 50.0, 100.0,
-              read_only=True),
-    ParamSpec('field_gain', _G.field_gain, 'k: desired approach angle atan(k e / R)', '-',
-              0.01, 100.0, read_only=True),
-    ParamSpec('heading_gain', _G.heading_gain, 'k_theta: heading-error feedback', '1/s', 0.01,
-              100.0, read_only=True),
-    ParamSpec('max_speed', _L.max_speed, 'speed limit of the command', 'm/s', 0.01, 20.0,
-              read_only=True),
-    ParamSpec('approach_speed', 0.0, 'speed while driving onto the route (0 = route speed)',
-              'm/s', 0.0, 20.0, read_only=True),
-    # max_acceleration 0.25 m/s^2 and max_yaw_acceleration 0.5 rad/s^2: gentle enough for the
-    # EKF's constant-jerk model to follow the start and the steering corrections (README).
-    ParamSpec('max_acceleration', _L.max_acceleration, 'acceleration limit of the command',
-              'm/s^2', 0.01, 100.0, read_only=True),
-    ParamSpec('max_yaw_rate', _L.max_yaw_rate, 'yaw-rate limit of the command', 'rad/s', 0.01,
-              20.0, read_only=True),
-    ParamSpec('max_yaw_acceleration', _L.max_yaw_acceleration, 'yaw-acceleration limit of the '
-              'command', 'rad/s^2', 0.01, 1000.0, read_only=True),
-    ParamSpec('wheelbase', _L.wheelbase, 'bicycle-model wheelbase for the steering angle', 'm',
-              0.01, 20.0, read_only=True),
-    ParamSpec('max_steering_angle', _L.max_steering_angle, 'steering-angle limit (|w| <= |v| '
-              'tan(d)/L)', 'rad', 0.01, 1.5, read_only=True),
-    ParamSpec('follow_tolerance', 0.02, 'cross-track error below which the mode is FOLLOW',
-              'm', 0.0001, 10.0, read_only=True),
-    ParamSpec('odom_timeout', 0.2, 'odometry older than this stops the winder', 's', 0.005,
-              10.0, read_only=True),
-    ParamSpec('max_position_variance', 0.01, 'odometry with a larger max(cov_xx, cov_yy) '
-              'stops the winder', 'm^2', 1e-9, 1e6, read_only=True),
-    ParamSpec('odom_future_tolerance_s', 0.25, 'odometry stamped further ahead of the clock '
-              'stops the winder (a clock mismatch; on /clock each process sees the simulated '
-              'time a little late, by more when the CPU is short)', 's', 0.001, 10.0,
-              read_only=True),
-    ParamSpec('predict_latency', True, 'predict the odometry pose forward to the control time',
-              read_only=True),
-    ParamSpec('autostart', True, 'start winding at once (else wait for enable_winding)',
-              read_only=True),
-)
 
 
 class WinderControllerNode(Node):
@@ -88,24 +45,25 @@ class WinderControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        p = declare_parameters(self, SPECS)
+        p = declare_parameters(self, CONTROLLER_SPECS)
         site = load_rig_parameter(p['rig_file'])
         route = site.route
         try:
-            if p['route_radius'] > 0.0:
-                route = dataclasses.replace(route, radius=p['route_radius'])
-            if p['lap_period'] > 0.0:
-                route = dataclasses.replace(route, lap_period=p['lap_period'])
+            if p['route_radius_m'] > 0.0:
+                route = dataclasses.replace(route, radius=p['route_radius_m'])
+            if p['lap_period_s'] > 0.0:
+                route = dataclasses.replace(route, lap_period=p['lap_period_s'])
             self._core = WinderControllerCore(
                 route, ControlGains(p['field_gain'], p['heading_gain']),
-                CommandLimits(p['max_speed'], p['max_acceleration'], p['max_yaw_rate'],
-                              p['max_yaw_acceleration'], p['wheelbase'],
-                              p['max_steering_angle']),
-                OdometryWatchdog(p['odom_timeout'], p['max_position_variance'],
+                CommandLimits(p['max_speed_mps'], p['max_acceleration_mps2'],
+                              p['max_yaw_rate_rad_s'],
+                              p['max_yaw_acceleration_rad_s2'], p['wheelbase_m'],
+                              p['max_steering_angle_rad']),
+                OdometryWatchdog(p['odom_timeout_s'], p['max_position_variance_m2'],
                                  p['odom_future_tolerance_s']),
                 enabled=p['autostart'], predict=p['predict_latency'],
-                approach_speed=p['approach_speed'] or None,
-                follow_tolerance=p['follow_tolerance'])
+                approach_speed=p['approach_speed_mps'] or None,
+                follow_tolerance=p['follow_tolerance_m'])
         except ValueError as exc:
             raise ParameterError(f'node {NODE_NAME!r}: {exc}') from exc
         self._route = route
@@ -119,11 +77,11 @@ class WinderControllerNode(Node):
         self._diag = DiagnosticsReporter(self, 'route following', hardware_id='winder')
         self._warnings = ThrottledWarnings(self)
         self._layout_label = ','.join(SIGNAL_FIELDS)
-        window = max(2, round(route.lap_period * p['control_rate']))
+        window = max(2, round(route.lap_period * p['control_rate_hz']))
         self._errors: deque[float] = deque(maxlen=window)
         self._last_reason = ''
         self._last: CoreOutput | None = None
-        self._timer = self.create_timer(1.0 / p['control_rate'], self._on_tick)
+        self._timer = self.create_timer(1.0 / p['control_rate_hz'], self._on_tick)
         self._diag_timer = self.create_timer(1.0, self._update_diagnostics)
         self.get_logger().info(
             f'winder_controller: route R={route.radius:.3f} m about ({route.centre_x:.3f}, '
@@ -220,7 +178,7 @@ class WinderControllerNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point ``winder_controller``."""
-    return run_node(WinderControllerNode, executable='winder_controller', specs=SPECS,
+    return run_node(WinderControllerNode, executable='winder_controller', specs=CONTROLLER_SPECS,
                     argv=argv, summary='Route-following controller of the filament winder '
                                        '(reads /winder/odom, writes /winder/cmd_vel).')
 

@@ -35,7 +35,7 @@ from std_srvs.srv import SetBool
 from lsvls_core.route import CircularRoute
 from lsvls_ros.conversions import odometry_from_state, seconds_to_stamp, yaw_to_quaternion
 from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, ThrottledWarnings, WARN
-from lsvls_ros.params import declare_parameters, ParameterError, ParamSpec
+from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
@@ -50,6 +50,7 @@ from winder_controller.command_mux import (
     TwistBounds,
 )
 from winder_controller.pacing import Pacer, PacingConfig
+from winder_controller.params import WINDER_SIM_SPECS
 from winder_controller.plant import MandrelModel, PlantLimits, WinderPlant, WinderState
 from winder_controller.ros_util import shutdown_safe
 
@@ -59,78 +60,7 @@ TELEOP_TOPIC = '/winder/cmd_vel_teleop'
 #: Priorities of the two inputs (higher wins): a person's teleop overrides the controller.
 CMD_PRIORITY = 10
 TELEOP_PRIORITY = 100
-_BOUNDS = TwistBounds()
-_PACING = PacingConfig()
 
-SPECS = (
-    ParamSpec('rig_file', '', 'site file with the route and the marker layout; '
-              "'' = params/rig.yaml", read_only=True),
-    ParamSpec('base_frame', 'winder_base', 'child frame of the ground-truth odometry',
-              read_only=True),
-    ParamSpec('rate', 200.0, 'integration and ground-truth publishing rate', 'Hz',
-              100.0, 2000.0, read_only=True),
-    ParamSpec('publish_clock', False, 'publish /clock and run on simulated time '
-              '(fixed steps of 1/rate, paced by time_scale)', read_only=True),
-    ParamSpec('time_scale', 1.0, 'real-time factor with publish_clock (2.0 = twice as fast '
-              'as the wall clock)', '-', 0.01, 100.0, read_only=True),
-    ParamSpec('adaptive_time_scale', False, 'with publish_clock: slow the simulated time '
-              'down while a node falls behind it (winder_controller.pacing), up to '
-              'time_scale', read_only=True),
-    ParamSpec('min_time_scale', _PACING.min_scale, 'adaptive_time_scale: lowest real-time '
-              'factor', '-', 0.001, 100.0, read_only=True),
-    ParamSpec('lag_high_s', _PACING.lag_high_s, 'adaptive_time_scale: a node this far behind '
-              'the simulated time (its clock and input lag on /diagnostics) slows it', 's',
-              0.001, 10.0, read_only=True),
-    ParamSpec('lag_low_s', _PACING.lag_low_s, 'adaptive_time_scale: every node within this '
-              'of the simulated time lets it speed up again', 's', 0.0, 10.0, read_only=True),
-    ParamSpec('max_speed', 1.5, 'forward speed limit of the winder', 'm/s', 0.01, 20.0,
-              read_only=True),
-    ParamSpec('max_reverse_speed', 0.5, 'reverse speed limit (0 = cannot reverse)', 'm/s',
-              0.0, 20.0, read_only=True),
-    ParamSpec('max_acceleration', 1.0, 'acceleration limit |dv/dt|', 'm/s^2', 0.01, 100.0,
-              read_only=True),
-    ParamSpec('max_yaw_rate', 1.5, 'yaw-rate limit |w|', 'rad/s', 0.01, 20.0, read_only=True),
-    ParamSpec('max_yaw_acceleration', 4.0, 'yaw acceleration limit |dw/dt|', 'rad/s^2',
-              0.01, 1000.0, read_only=True),
-    ParamSpec('actuator_time_constant', 0.05, 'first-order lag of speed and yaw rate '
-              '(0 = none)', 's', 0.0, 5.0, read_only=True),
-    ParamSpec('cmd_timeout', 0.5, '/winder/cmd_vel input: a command older than this is '
-              'replaced by zero', 's', 0.01, 60.0, read_only=True),
-    ParamSpec('teleop_input', True, 'subscribe /winder/cmd_vel_teleop, an input above '
-              '/winder/cmd_vel in priority (winder_controller.command_mux)', read_only=True),
-    ParamSpec('teleop_timeout_s', 0.5, '/winder/cmd_vel_teleop input: after this without a '
-              'message the winder goes back to /winder/cmd_vel', 's', 0.01, 60.0,
-              read_only=True),
-    ParamSpec('publisher_check_period_s', 0.05, 'wall time between two reads of the '
-              'publishers on the command topics (also read at once when one matches or '
-              'leaves)', 's', 0.005, 1.0, read_only=True),
-    ParamSpec('reject_speed_above_m_s', _BOUNDS.max_abs_speed_m_s, 'a command with '
-              '|linear.x| above this is rejected as implausible (below it the plant '
-              'saturates to max_speed)', 'm/s', 0.01, 1000.0, read_only=True),
-    ParamSpec('reject_yaw_rate_above_rad_s', _BOUNDS.max_abs_yaw_rate_rad_s, 'a command '
-              'with |angular.z| above this is rejected as implausible', 'rad/s', 0.01, 1000.0,
-              read_only=True),
-    ParamSpec('start_on_route', True, 'start on the route at initial_azimuth, heading along '
-              'it; false = at initial_x, initial_y, initial_yaw', read_only=True),
-    ParamSpec('initial_azimuth', 0.0, 'start azimuth about the route centre', 'rad',
-              -10.0, 10.0, read_only=True),
-    ParamSpec('initial_x', 0.0, 'start x of P (start_on_route false)', 'm', -1000.0, 1000.0,
-              read_only=True),
-    ParamSpec('initial_y', 0.0, 'start y of P (start_on_route false)', 'm', -1000.0, 1000.0,
-              read_only=True),
-    ParamSpec('initial_yaw', 0.0, 'start heading (start_on_route false)', 'rad', -10.0, 10.0,
-              read_only=True),
-    ParamSpec('initial_speed', 0.0, 'start forward speed', 'm/s', -20.0, 20.0,
-              read_only=True),
-    ParamSpec('mandrel_rise_rate', 0.005, 'vertical speed of the rising mandrel (helix pitch '
-              '= rate x lap period)', 'm/s', 0.0, 1.0, read_only=True),
-    ParamSpec('helix_sample_period', 0.05, 'time between recorded fibre points', 's',
-              0.001, 10.0, read_only=True),
-    ParamSpec('helix_max_points', 4000, 'fibre points kept and published', '-', 2, 100000,
-              read_only=True),
-    ParamSpec('helix_publish_rate', 1.0, 'nav_msgs/Path publishing rate', 'Hz', 0.01, 50.0,
-              read_only=True),
-)
 
 
 class WinderSimNode(Node):
@@ -138,25 +68,26 @@ class WinderSimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        p = declare_parameters(self, SPECS)
+        p = declare_parameters(self, WINDER_SIM_SPECS)
         site = load_rig_parameter(p['rig_file'])
         self._frame = site.frame_id
         self._base_frame = p['base_frame']
         self._route: CircularRoute = site.route
         try:
-            limits = PlantLimits(p['max_speed'], p['max_reverse_speed'], p['max_acceleration'],
-                                 p['max_yaw_rate'], p['max_yaw_acceleration'],
-                                 p['actuator_time_constant'])
-            mandrel = MandrelModel(p['mandrel_rise_rate'], None, p['helix_sample_period'],
+            limits = PlantLimits(p['max_speed_mps'], p['max_reverse_speed_mps'],
+                                 p['max_acceleration_mps2'],
+                                 p['max_yaw_rate_rad_s'], p['max_yaw_acceleration_rad_s2'],
+                                 p['actuator_time_constant_s'])
+            mandrel = MandrelModel(p['mandrel_rise_rate_mps'], None, p['helix_sample_period_s'],
                                    p['helix_max_points'])
-            inputs = [MuxInput('cmd_vel', CMD_PRIORITY, p['cmd_timeout'])]
+            inputs = [MuxInput('cmd_vel', CMD_PRIORITY, p['cmd_timeout_s'])]
             if p['teleop_input']:
                 inputs.append(MuxInput('teleop', TELEOP_PRIORITY, p['teleop_timeout_s']))
             self._mux = CommandMux(inputs, TwistBounds(p['reject_speed_above_m_s'],
                                                        p['reject_yaw_rate_above_rad_s']))
         except ValueError as exc:
             raise ParameterError(f'node {NODE_NAME!r}: {exc}') from exc
-        self._dt = 1.0 / p['rate']
+        self._dt = 1.0 / p['rate_hz']
         self._publish_clock = p['publish_clock']
         self._time_scale = p['time_scale']
         if self._publish_clock and self.get_parameter('use_sim_time').value:
@@ -167,15 +98,15 @@ class WinderSimNode(Node):
         t0 = Clock(clock_type=ClockType.SYSTEM_TIME).now().nanoseconds * 1e-9 \
             if self._publish_clock else self._now()
         if p['start_on_route']:
-            self._plant = WinderPlant.on_route(self._route, azimuth=p['initial_azimuth'],
-                                               speed=p['initial_speed'], t0=t0, limits=limits,
+            self._plant = WinderPlant.on_route(self._route, azimuth=p['initial_azimuth_rad'],
+                                               speed=p['initial_speed_mps'], t0=t0, limits=limits,
                                                layout=site.markers, mandrel=mandrel)
         else:
-            yaw = p['initial_yaw']
+            yaw = p['initial_yaw_rad']
             self._plant = WinderPlant(limits=limits, layout=site.markers, mandrel=mandrel,
-                                      initial=WinderState(t0, p['initial_x'], p['initial_y'],
+                                      initial=WinderState(t0, p['initial_x_m'], p['initial_y_m'],
                                                           self._route.height, yaw,
-                                                          p['initial_speed'], 0.0))
+                                                          p['initial_speed_mps'], 0.0))
         self._topics = {'cmd_vel': CMD_TOPIC, 'teleop': TELEOP_TOPIC}
         self._check_period_s = p['publisher_check_period_s']
         self._next_check_s = -math.inf
@@ -203,7 +134,7 @@ class WinderSimNode(Node):
         self._diag = DiagnosticsReporter(self, 'plant', hardware_id='winder')
         self._warnings = ThrottledWarnings(self)
         self._arb_diag = DiagnosticsReporter(self, 'command arbitration', hardware_id='winder')
-        self._helix_every = max(1, round(p['rate'] / p['helix_publish_rate']))
+        self._helix_every = max(1, round(p['rate_hz'] / p['helix_publish_rate_hz']))
         self._pacer = None
         if self._publish_clock and p['adaptive_time_scale']:
             try:
@@ -224,7 +155,7 @@ class WinderSimNode(Node):
         self._publish_helix()
         timing = (f'simulated time x{self._time_scale:.3g}' if self._publish_clock
                   else 'real time')
-        self.get_logger().info(f'winder_sim: {p["rate"]:.0f} Hz, {timing}, route '
+        self.get_logger().info(f'winder_sim: {p["rate_hz"]:.0f} Hz, {timing}, route '
                                f'R={self._route.radius:.3f} m, start {self._plant.state}')
 
     # ------------------------------------------------------------ time
@@ -439,7 +370,7 @@ class WinderSimNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point ``winder_sim``."""
-    return run_node(WinderSimNode, executable='winder_sim', specs=SPECS, argv=argv,
+    return run_node(WinderSimNode, executable='winder_sim', specs=WINDER_SIM_SPECS, argv=argv,
                     summary='Kinematic filament-winder simulator with ground truth, markers '
                             'and the fibre helix.')
 
