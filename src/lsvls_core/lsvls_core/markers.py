@@ -131,3 +131,10 @@ def wrap_angle(angle: float | np.ndarray) -> float | np.ndarray:
     wrapped = np.mod(np.asarray(angle) + math.pi, 2.0 * math.pi) - math.pi
     wrapped = np.where(wrapped == -math.pi, math.pi, wrapped)
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+def quaternion_to_yaw(q) -> float:
+    """Yaw (rad, (-pi, pi]) of a quaternion with fields ``x, y, z, w`` (roll and pitch
+    ignored), e.g. a geometry_msgs/Quaternion.
+    """
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))

@@ -15,6 +15,8 @@ import numpy as np
 from sensor_msgs.msg import CameraInfo, PointCloud2, PointField
 
 from lsvls_core.camera import PinholeCamera
+from lsvls_core.markers import quaternion_to_yaw
+from lsvls_core.stamps import stamp_to_seconds
 
 
 def seconds_to_stamp(seconds: float) -> Time:
@@ -23,19 +25,9 @@ def seconds_to_stamp(seconds: float) -> Time:
     return Time(sec=nanos // 1_000_000_000, nanosec=nanos % 1_000_000_000)
 
 
-def stamp_to_seconds(stamp: Time) -> float:
-    """builtin_interfaces/Time -> float seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 def yaw_to_quaternion(yaw: float) -> Quaternion:
     """Rotation about z by ``yaw`` radians."""
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
-
-
-def quaternion_to_yaw(q: Quaternion) -> float:
-    """Yaw (rad, (-pi, pi]) of a quaternion (roll and pitch ignored)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 # ---------------------------------------------------------------- blobs
