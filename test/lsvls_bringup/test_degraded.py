@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from ros_helpers import private_node
 
-from lsvls_bringup.report import FIX_HOLD_S
+from lsvls_bringup.run_evaluation import FIX_HOLD_S
 from lsvls_ros.qos import RELIABLE_QOS
 
 pytestmark = [pytest.mark.slow, pytest.mark.ros]

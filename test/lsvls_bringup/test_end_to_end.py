@@ -18,7 +18,7 @@ from rosbags.rosbag2 import Reader
 
 from lsvls_bringup.bag import open_bag
 from lsvls_bringup.replay import compare_odometry, replay
-from lsvls_bringup.report import evaluate, GOAL_POSITION_RMSE_M, GOAL_RELATIVE_ERROR_PCT
+from lsvls_bringup.run_evaluation import evaluate, GOAL_POSITION_RMSE_M, GOAL_RELATIVE_ERROR_PCT
 from lsvls_core.rig import load_site
 from lsvls_ros.site import default_rig_file
 
@@ -74,7 +74,7 @@ def test_live_run_meets_the_accuracy_goals(run):
 
 def test_filter_meets_the_goals_on_the_recorded_measurements(run):
     from lsvls_bringup.offline import run_ekf_on_markers
-    from lsvls_bringup.report import evaluate_series
+    from lsvls_bringup.run_evaluation import evaluate_series
     from lsvls_ros.site import params_dir
     _, bag, _ = run
     contents = open_bag(bag)

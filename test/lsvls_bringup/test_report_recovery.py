@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 
-from lsvls_bringup.report import fix_back_after, FIX_HOLD_S, Series
+from lsvls_bringup.evaluation import Series
+from lsvls_bringup.run_evaluation import fix_back_after, FIX_HOLD_S
 
 
 def _series(t, x):

@@ -14,17 +14,12 @@ import numpy as np
 import pytest
 
 from lsvls_bringup.bag import BagContents, BagMessage, BagWriter, TYPESTORE
-from lsvls_bringup.report import (
-    ACTIVE,
-    evaluate,
-    GROUND_TRUTH,
-    MARKERS_HIDDEN,
-    ODOM,
-    offline_presets_section,
-    write_report,
-)
+from lsvls_bringup.report import write_report
+from lsvls_bringup.report_markdown import offline_presets_section
+from lsvls_bringup.run_data import ACTIVE, GROUND_TRUTH, MARKERS_HIDDEN, ODOM
+from lsvls_bringup.run_evaluation import evaluate
 from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
+from lsvls_ros.site import default_rig_file, params_dir
 
 T = TYPESTORE.types
 ODOM_TYPE = 'nav_msgs/msg/Odometry'
@@ -342,7 +337,7 @@ def test_undecodable_messages_are_skipped(site, tmp_path):
 
 
 def test_offline_presets_section_without_markers(site):
-    assert offline_presets_section(contents_of(make_messages()), site) == ''
+    assert offline_presets_section(contents_of(make_messages()), site, params_dir()) == ''
 
 
 def _write_bag(path: Path, msgs) -> None:

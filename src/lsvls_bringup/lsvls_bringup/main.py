@@ -371,17 +371,15 @@ def write_reports(bag_path: Path | list[Path], site, out: Path,
     processes restarted during the run.
     """
     from lsvls_bringup.bag import open_bag
-    from lsvls_bringup.report import (
-        comparison_table,
-        evaluate,
-        offline_presets_section,
-        write_report,
-    )
+    from lsvls_bringup.report import write_report
+    from lsvls_bringup.report_markdown import comparison_table, offline_presets_section
+    from lsvls_bringup.run_evaluation import evaluate
+    from lsvls_ros.site import params_dir
 
     contents = open_bag(bag_path)
     report, truth, est, sched = evaluate(contents, site, strict=False)
     report.restarts = list(restarts or [])
-    extra = offline_presets_section(contents, site)
+    extra = offline_presets_section(contents, site, params_dir())
     path = write_report(report, truth, est, sched, site, out, extra_sections=extra)
     print(comparison_table(report))
     print(f'\nlsvls: report {path}')

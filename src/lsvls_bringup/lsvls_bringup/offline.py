@@ -28,6 +28,7 @@ import numpy as np
 from lsvls_bringup.bag import BagContents, open_bag
 from lsvls_bringup.evaluation import Series, SETTLE_S
 from lsvls_bringup.graph import NodeSpec
+from lsvls_bringup.run_evaluation import evaluate_series
 from lsvls_core.markers import wrap_angle
 from lsvls_core.rig import Site
 
@@ -236,7 +237,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--settle', type=float, default=SETTLE_S,
                         help=f'seconds skipped at the start (default {SETTLE_S})')
     args = parser.parse_args(argv)
-    from lsvls_bringup.report import evaluate_series
     from lsvls_core.rig import load_site
     from lsvls_ros.site import default_rig_file, params_dir
 

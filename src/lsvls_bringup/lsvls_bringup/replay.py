@@ -24,7 +24,7 @@ import numpy as np
 from lsvls_bringup.bag import BagContents, open_bag
 from lsvls_bringup.bringup import ProcessGraph
 from lsvls_bringup.graph import build_graph, NodeSpec
-from lsvls_bringup.report import odometry_series
+from lsvls_bringup.run_data import odometry_series
 from lsvls_core.markers import wrap_angle
 from lsvls_core.rig import load_site
 
