@@ -33,6 +33,7 @@ from lsvls_bringup.core_configs import (
     triangulator_config,
 )
 from lsvls_bringup.evaluation import Series, SETTLE_S
+from lsvls_bringup.run_evaluation import evaluate_series
 from lsvls_core.markers import wrap_angle
 from lsvls_core.rig import Site
 
@@ -215,7 +216,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--settle', type=float, default=SETTLE_S,
                         help=f'seconds skipped at the start (default {SETTLE_S})')
     args = parser.parse_args(argv)
-    from lsvls_bringup.report import evaluate_series
     from lsvls_core.paths import default_rig_file, params_dir
     from lsvls_core.rig import load_site
 
