@@ -1,4 +1,5 @@
-"""Test-wide set-up: import paths, loopback-only DDS, a private ROS domain per run."""
+"""Test-wide set-up: import paths, loopback-only DDS, a private ROS domain per run, and the
+``site`` fixture (the default rig)."""
 
 from __future__ import annotations
 
@@ -32,3 +33,14 @@ settings.register_profile('lsvls', derandomize=True, database=None, print_blob=T
 # LSVLS_HYPOTHESIS_PROFILE=explore: fresh random examples (1000 where a test sets no count)
 settings.register_profile('explore', derandomize=False, max_examples=1000, print_blob=True)
 settings.load_profile(os.environ.get('LSVLS_HYPOTHESIS_PROFILE', 'lsvls'))
+
+import pytest  # noqa: E402
+from site_helpers import default_site  # noqa: E402
+
+
+@pytest.fixture(scope='session')
+def site():
+    """The default rig, ``params/rig.yaml``: one Site for the whole session, its camera arrays
+    read-only (``site_helpers.default_site``); do not change it, make a new one.
+    """
+    return default_site()

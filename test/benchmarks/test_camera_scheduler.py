@@ -5,13 +5,6 @@ import pytest
 
 from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.prediction import WinderEstimate
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 def _scheduler(site, policy):

@@ -1,19 +1,11 @@
 """Cost of one simulated frame, of decoding one 0x33 report and of one hid poll."""
 
 import numpy as np
-import pytest
 
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 from wiimote_driver import hid_protocol as hp
 from wiimote_driver.fake_wiimote import FakeWiimote
 from wiimote_driver.hid_backend import HidWiimote
 from wiimote_driver.sim_backend import ScriptedTruth, SimulatedWiimote
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 def test_benchmark_sim_one_second_of_frames(benchmark, site):

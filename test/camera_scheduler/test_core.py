@@ -16,17 +16,10 @@ from camera_scheduler.core import (
 )
 from camera_scheduler.prediction import WinderEstimate
 from camera_scheduler.simulation import compute_metrics, on_intervals, recovery_time, simulate
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 WAKE = 0.3          # simulated wake-up delay, s
 N_FRAMES = 25       # SchedulerConfig.fail_frames default
 DECISION = 1 / 50   # simulator decision period, s
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 @pytest.fixture(scope='module')

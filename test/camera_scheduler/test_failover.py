@@ -10,17 +10,10 @@ import pytest
 
 from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.simulation import simulate
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 WAKE = 0.3          # simulated wake-up delay, s
 DECISION = 1 / 50   # simulator decision period, s
 FRAME = 1 / 100     # frame period, s
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 def _first(reasons, text, after=-math.inf):

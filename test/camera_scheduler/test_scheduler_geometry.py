@@ -10,14 +10,7 @@ import pytest
 from camera_scheduler.prediction import predict, predict_trajectory, WinderEstimate
 from camera_scheduler.sector import derive_sector_table
 from camera_scheduler.visibility import blobs_match, FootprintModel
-from lsvls_core.rig import load_site
 from lsvls_core.rig_design import design_ring_rig
-from lsvls_ros.site import default_rig_file
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 @pytest.fixture(scope='module')

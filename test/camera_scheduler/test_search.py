@@ -11,16 +11,9 @@ import pytest
 
 from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.simulation import compute_metrics, recovery_time, simulate
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 DT = 0.02            # decision period of the hand loops, s
 FIX_DELAY = 0.2      # the pipeline's fix: triangulation and the EKF's start, s
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 def _view_centre(site, cid):

@@ -1,13 +1,10 @@
 """The search's start disc when the scheduler's clock changes base before its first step."""
 
 from camera_scheduler.core import CameraScheduler
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 
-def test_the_start_disc_grows_from_the_first_step_when_the_clock_changed_base():
+def test_the_start_disc_grows_from_the_first_step_when_the_clock_changed_base(site):
     # a node on use_sim_time reads 0 when it makes the scheduler, then the simulator's clock
-    site = load_site(default_rig_file())
     sched = CameraScheduler(site, start_time=0.0)
     t = 1.8e9
     sched.step(t)

@@ -9,11 +9,11 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 import numpy as np
 import pytest
+from site_helpers import default_site
 
 from ekf_tracker import pixel_front as pf
 from ekf_tracker.filter import WinderEkf
 from ekf_tracker.pixel_update import PixelConfig
-from lsvls_core.rig import load_site
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def setup():
     from lsvls_bringup.offline import ekf_config
 
-    site = load_site(ROOT / 'params' / 'rig.yaml')
+    site = default_site()
     config = ekf_config(site, 'tuned', ROOT / 'params', mode='pixels')
     return site, config
 

@@ -7,8 +7,9 @@ beside them); the table of docs/ekf_tracker.md, "Pixel mode", is the long measur
 from functools import lru_cache
 from pathlib import Path
 
+from site_helpers import default_site
+
 from lsvls_bringup import pixel_pipeline as pp
-from lsvls_core.rig import load_site
 
 ROOT = Path(__file__).resolve().parents[2]
 DURATION_S = 8.0
@@ -19,7 +20,7 @@ BURN_IN_S = 3.0
 def setup():
     from lsvls_bringup.offline import ekf_config
 
-    site = load_site(ROOT / 'params' / 'rig.yaml')
+    site = default_site()
     return site, ekf_config(site, 'tuned', ROOT / 'params', mode='markers')
 
 

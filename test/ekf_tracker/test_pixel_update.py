@@ -4,29 +4,26 @@ import copy
 import dataclasses
 from functools import lru_cache
 import math
-from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
+from site_helpers import default_site
 
 from ekf_tracker import model
 from ekf_tracker import pixel_update as pu
 from ekf_tracker.filter import EkfConfig, WinderEkf
 from lsvls_core.distortion import distort_normalized
-from lsvls_core.rig import load_site
 
-RIG = Path(__file__).resolve().parents[2] / 'params' / 'rig.yaml'
 DISTORTION = (-0.08, 0.02, 0.001, -0.002, 0.003)
 #: s: on the default route cameras 5 and 6 see all three markers in this window
 T_SEEN = (3.6, 5.8)
 SIGMA_PX = pu.DEFAULT_PIXEL_SIGMA_PX
 
 
-@lru_cache(maxsize=1)
-def site():
-    return load_site(RIG)
+#: the default rig; called from helpers and parametrisations, hence not the fixture
+site = default_site
 
 
 def body():

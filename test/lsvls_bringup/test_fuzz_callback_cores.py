@@ -13,10 +13,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 import numpy as np
-import pytest
-
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
 STAMPS = st.one_of(st.floats(-1e12, 1e12), st.just(math.nan), st.just(math.inf),
@@ -35,11 +31,6 @@ COV_ARRAYS = st.one_of(st.none(), ARRAYS, hnp.arrays(np.float64, (3, 3, 3), elem
 
 #: a good blob frame (three blobs inside the 1024 x 768 image)
 BLOBS = np.array([[500.0, 400.0, 3.0], [520.0, 410.0, 3.0], [540.0, 380.0, 3.0]])
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 def _good_stream(start: float, frames: int) -> list[tuple[int, float, np.ndarray]]:

@@ -9,15 +9,14 @@ import pytest
 from lsvls_bringup.bringup import parse_params_overrides, ProcessGraph
 from lsvls_bringup.graph import build_graph, emit_launch, FASTDDS_PROFILE, RESPAWN_DELAY_S
 from lsvls_bringup.supervisor import RestartPolicy
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file, params_dir
+from lsvls_ros.site import params_dir
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope='module')
-def nodes():
-    return build_graph(load_site(default_rig_file()))
+def nodes(site):
+    return build_graph(site)
 
 
 def test_graph_has_every_node(nodes):

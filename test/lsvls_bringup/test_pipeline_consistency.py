@@ -13,16 +13,10 @@ import pytest
 from lsvls_bringup.evaluation import chi2_interval
 from lsvls_bringup.offline import ekf_config
 from lsvls_bringup.simulated_pipeline import consistency
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file, params_dir
+from lsvls_ros.site import params_dir
 
 RUNS = 6
 DURATION_S = 20.0
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 @pytest.fixture(scope='module')

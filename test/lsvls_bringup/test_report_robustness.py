@@ -23,8 +23,6 @@ from lsvls_bringup.report import (
     offline_presets_section,
     write_report,
 )
-from lsvls_core.rig import load_site
-from lsvls_ros.site import default_rig_file
 
 T = TYPESTORE.types
 ODOM_TYPE = 'nav_msgs/msg/Odometry'
@@ -32,11 +30,6 @@ ACTIVE_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 BLOBS_TYPE = 'geometry_msgs/msg/PolygonStamped'
 ALL_FIGURES = {'fig7_truth_vs_estimate.png', 'fig8_relative_errors.png',
                'fig6b_camera_schedule.png', 'top_view.png'}
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 def _header(t: float):

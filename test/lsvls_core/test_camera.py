@@ -11,14 +11,6 @@ from lsvls_core.markers import MarkerLayout, pose_covariance, pose_from_markers,
 from lsvls_core.rig import load_site, site_from_dict, site_to_dict
 from lsvls_core.rig_design import route_coverage
 
-RIG = 'params/rig.yaml'
-
-
-@pytest.fixture(scope='module')
-def site():
-    from lsvls_ros.site import default_rig_file
-    return load_site(default_rig_file())
-
 
 def make_camera():
     fx, fy = focal_lengths_from_fov(1024, 768, math.radians(45), math.radians(30))

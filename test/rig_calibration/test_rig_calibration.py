@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from site_helpers import default_site
 import yaml
 
 from lsvls_core.camera import PinholeCamera, rotation_look_at
@@ -30,7 +31,7 @@ from rig_calibration.wand import label_wand
 from rig_calibration.world_frame import apply_transform, world_frame_from_winder
 
 ROOT = Path(__file__).resolve().parents[2]
-SITE = load_site(ROOT / 'params' / 'rig.yaml')
+SITE = default_site()
 # four cameras round the winder's start pose, and a wave through their views
 SMALL = replace(SITE, cameras=tuple(SITE.camera(i) for i in (15, 16, 1, 2)))
 SMALL_WAVE = WaveConfig(duration_s=30.0, rate_hz=50.0, laps=0.25, azimuth_start_deg=-45.0,

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from synth import ClockModel, simulate
 
-from lsvls_core.rig import load_site
 from triangulation.sync import associate_blobs, CameraClock, FrameSynchroniser, interpolate_blobs
 
 BLOB = np.array([[500.0, 400.0, 3.0]])
@@ -142,8 +141,7 @@ def test_associate_blobs_respects_the_gate():
     assert associate_blobs(a, np.zeros((0, 2)), 5.0) == []
 
 
-def test_skew_is_compensated_for_free_running_clocks():
-    site = load_site('params/rig.yaml')
+def test_skew_is_compensated_for_free_running_clocks(site):
     rng = np.random.default_rng(7)
     frames = simulate(site, 0.3, 2.3, [1, 2], rng, pixel_sigma=0.0, quantise=False)
     truth_err = {True: [], False: []}

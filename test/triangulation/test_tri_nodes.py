@@ -17,7 +17,6 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool
 from synth import simulate, truth_pose
 
-from lsvls_core.rig import load_site
 from lsvls_ros.conversions import blobs_to_polygon
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from triangulation.conversions import cloud_to_markers, make_cloud, msg_to_pose
@@ -47,9 +46,8 @@ def graph():
         rclpy.shutdown(context=context)
 
 
-def test_frames_in_poses_and_markers_out_and_bad_input_counted(graph):
+def test_frames_in_poses_and_markers_out_and_bad_input_counted(graph, site):
     sync, tri, probe, executor = graph
-    site = load_site('params/rig.yaml')
     poses, markers, diags = [], [], []
     probe.create_subscription(PoseWithCovarianceStamped, '/winder/pose_measured',
                               poses.append, RELIABLE_QOS)
@@ -118,7 +116,7 @@ def test_frames_in_poses_and_markers_out_and_bad_input_counted(graph):
 
 
 @pytest.mark.parametrize('drain, max_sets', [(True, 1000), (False, 1000), (True, 2)])
-def test_a_backlog_of_frames_is_synchronised_in_stamp_order(drain, max_sets):
+def test_a_backlog_of_frames_is_synchronised_in_stamp_order(drain, max_sets, site):
     """A starved process finds each camera's queue full, and the EventsExecutor hands over
     one subscription's queue at a time: the sets still get both cameras (with ``drain``
     off, as before, one camera's stream runs ahead and the sets close without the other),
@@ -143,7 +141,6 @@ def test_a_backlog_of_frames_is_synchronised_in_stamp_order(drain, max_sets):
             executor.add_node(n)
         assert spin_until(executor, lambda: all(p.get_subscription_count() for p in
                                                 pubs.values()), 20.0)
-        site = load_site('params/rig.yaml')
         t0 = probe.get_clock().now().nanoseconds * 1e-9 - 5.0
         frames = simulate(site, 0.3, 0.4, [1, 2], np.random.default_rng(1))
         assert len(frames) == 20

@@ -6,17 +6,12 @@ import pytest
 from synth import observe, ring_site, truth_markers, truth_pose
 
 from lsvls_core.markers import MarkerLayout
-from lsvls_core.rig import load_site, Site
+from lsvls_core.rig import Site
 from triangulation.pixel_noise import PixelNoiseConfig
 from triangulation.sync import CameraObservation, FrameSet
 from triangulation.triangulate import Triangulator
 
 CHI2_3_9973 = 14.156  # chi-square, 3 dof, P = 0.9973 (the 3-sigma probability)
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site('params/rig.yaml')
 
 
 def frame_set(stamp, blobs_by_cam):

@@ -15,10 +15,8 @@ from ros_helpers import node_process, private_node, ros_args, spin_until
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Bool
 
-from lsvls_core.rig import load_site
 from lsvls_ros.conversions import odometry_from_state, stamp_to_seconds
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
-from lsvls_ros.site import default_rig_file
 from wiimote_driver.sim_backend import REALISM_OFF
 
 pytestmark = pytest.mark.ros
@@ -65,7 +63,7 @@ def stamp_rate(rows):
     return (len(stamps) - 1) / (stamps[-1] - stamps[0]), float(np.median(np.diff(stamps)))
 
 
-def test_two_drivers_100hz_and_sleep_silences_one(capsys):
+def test_two_drivers_100hz_and_sleep_silences_one(capsys, site):
     with private_node('test_driver_probe') as (node, executor):
         probe = Probe(node, (1, 3))
         enable_pub = node.create_publisher(Bool, '/camera_01/enable', LATCHED_QOS)
@@ -88,7 +86,6 @@ def test_two_drivers_100hz_and_sleep_silences_one(capsys):
                 assert all(r[2].header.frame_id == f'camera_{c:02d}_optical' for r in rows)
                 assert all(len(r[2].polygon.points) <= 4 for r in rows)
             # camera_info: P maps world points to the camera's pixels
-            site = load_site(default_rig_file())
             P = np.array(probe.info[1].p).reshape(3, 4)
             np.testing.assert_allclose(P, site.camera(1).projection_matrix, rtol=1e-9)
 
@@ -127,8 +124,7 @@ def test_two_drivers_100hz_and_sleep_silences_one(capsys):
               f'{1e3 * wake_reported:.1f} ms)')
 
 
-def test_topic_truth_is_projected_at_capture_times():
-    site = load_site(default_rig_file())
+def test_topic_truth_is_projected_at_capture_times(site):
     cam = site.camera(1)
     # winder standing on the route point camera 1 looks at, heading along the route
     phi = math.radians(22.5)

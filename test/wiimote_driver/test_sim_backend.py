@@ -7,7 +7,6 @@ import pytest
 
 from lsvls_core.camera import focal_lengths_from_fov, PinholeCamera, rotation_look_at
 from lsvls_core.markers import MarkerLayout
-from lsvls_core.rig import load_site
 from wiimote_driver.sim_backend import (
     blob_size_from_depth,
     REALISM_OFF,
@@ -37,12 +36,6 @@ def fixed(points):
 
 def pixel_of(cam, point):
     return cam.project(np.asarray(point, dtype=float)[None])[0]
-
-
-@pytest.fixture(scope='module')
-def site():
-    from lsvls_ros.site import default_rig_file
-    return load_site(default_rig_file())
 
 
 # ---------------------------------------------------------------- clock

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from lsvls_core.camera import focal_lengths_from_fov, PinholeCamera, rotation_look_at
-from lsvls_core.rig import load_site
 from wiimote_driver.sim_backend import (
     REALISM_OFF,
     render_blobs,
@@ -49,12 +48,6 @@ def fixed(points):
 def run(params, truth, t_end, camera=None, seed=0, t0=0.0):
     sim = SimulatedWiimote(camera or down_camera(), truth, params, seed=seed, t0=t0)
     return sim, sim.frames_until(t_end)
-
-
-@pytest.fixture(scope='module')
-def site():
-    from lsvls_ros.site import default_rig_file
-    return load_site(default_rig_file())
 
 
 # ---------------------------------------------------------------- a. pixel noise and size
