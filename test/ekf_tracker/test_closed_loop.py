@@ -17,10 +17,9 @@ from ekf_tracker.conversions import twist_and_covariance
 from ekf_tracker.filter import EkfConfig, WinderEkf
 from lsvls_core.markers import MarkerLayout, rotation_z
 from lsvls_core.route import CircularRoute
-
-offline = pytest.importorskip('winder_controller.offline')
-plant_mod = pytest.importorskip('winder_controller.plant')
-core_mod = pytest.importorskip('winder_controller.controller_core')
+from winder_controller import controller_core as core_mod
+from winder_controller import offline
+from winder_controller import plant as plant_mod
 
 ROUTE = CircularRoute()
 

@@ -18,6 +18,7 @@ from ekf_tracker.filter import EkfConfig, WinderEkf
 from ekf_tracker.prediction import extrapolate_unicycle
 from lsvls_core.route import CircularRoute
 from lsvls_ros.conversions import state_from_odometry
+from triangulation import conversions as tri
 
 
 def sample(t=1.23):
@@ -129,7 +130,6 @@ def test_unicycle_extrapolation_is_exact_on_the_circle(dt):
 
 
 def test_contract_with_the_triangulator_messages():
-    tri = pytest.importorskip('triangulation.conversions')
     s = sample()
     t, markers, covs = markers_from_cloud(tri.markers_to_cloud(s.t, s.markers, s.covs,
                                                                np.array([2, 2, 3])))
