@@ -1,4 +1,8 @@
-"""Running synthetic frames through FrameSynchroniser and Triangulator (test helper)."""
+"""Running synthetic frames through FrameSynchroniser and Triangulator.
+
+A test helper module, not a script: imported by test/triangulation/test_triangulate.py and
+by scripts/measure_accuracy.py (which puts test/triangulation on sys.path).
+"""
 
 from __future__ import annotations
 

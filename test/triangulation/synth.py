@@ -1,5 +1,9 @@
 """Synthetic Wiimote observations for the triangulation tests (no ROS, no driver).
 
+A test helper module, not a script: imported by the tests in test/triangulation,
+test/benchmarks/test_triangulation_bench.py and by scripts/measure_accuracy.py and
+scripts/bench_triangulation_peers.py (which put test/triangulation on sys.path).
+
 Each camera runs a free-running 100 Hz clock with its own phase and drift; the
 host stamps each frame with Gaussian jitter. Pixels are the exact projections
 of the markers (``MarkerLayout.world_points`` along ``CircularRoute.state_at``)

@@ -1,11 +1,13 @@
 """Accuracy of sync + triangulation on synthetic data (the numbers in docs/triangulation.md).
 
-    python test/triangulation/measure_accuracy.py [--laps 1] [--seed 1]
+    python scripts/measure_accuracy.py [--laps 1] [--seed 1] [--scheduled]
 
 Default rig, all 16 cameras free-running (100 Hz, random phase, +-100 ppm drift,
 1 ms stamp jitter), winder on the route at 0.70 m/s, 0.5 px Gaussian noise +
 integer rounding. Prints marker and pose errors with and without skew compensation,
-covariance consistency, residual skew and pose-stream continuity.
+covariance consistency, residual skew and pose-stream continuity. The synthetic frames
+and the run through FrameSynchroniser + Triangulator are the tests' helpers
+(test/triangulation/synth.py, pipeline.py). Needs no ROS.
 """
 
 from __future__ import annotations
@@ -14,10 +16,10 @@ import argparse
 from pathlib import Path
 import sys
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 for p in sorted((ROOT / 'src').iterdir()):
     sys.path.insert(0, str(p))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(ROOT / 'test' / 'triangulation'))
 
 import numpy as np  # noqa: E402
 from pipeline import rmse, run  # noqa: E402
