@@ -17,10 +17,9 @@ from ekf_tracker.filter import EkfConfig, WinderEkf
 from ekf_tracker.odometry import twist_and_covariance
 from lsvls_core.markers import MarkerLayout, rotation_z
 from lsvls_core.route import CircularRoute
-
-offline = pytest.importorskip('winder_controller.offline')
-plant_mod = pytest.importorskip('winder_controller.plant')
-core_mod = pytest.importorskip('winder_controller.controller_core')
+from winder_controller import controller_core as core_mod
+from winder_controller import offline
+from winder_controller import plant as plant_mod
 
 ROUTE = CircularRoute()
 
@@ -72,7 +71,7 @@ def errors(log, lo, hi):
 @pytest.mark.slow
 @pytest.mark.parametrize('start', ['route', 'outside'])
 def test_tuned_ekf_in_the_loop_tracks_and_steers(start):
-    log, outcomes, res = closed_loop(EkfConfig.tuned(), start, duration=60.0)
+    log, outcomes, res = closed_loop(EkfConfig.white_snap(), start, duration=60.0)
     steady = errors(log, 15.0, 60.0)
     assert steady['pos_mm'] < 2.0 and steady['theta_mrad'] < 5.0
     assert steady['v_mmps'] < 5.0 and steady['w_mradps'] < 20.0
@@ -83,7 +82,7 @@ def test_tuned_ekf_in_the_loop_tracks_and_steers(start):
 
 
 if __name__ == '__main__':
-    base = EkfConfig.tuned()
+    base = EkfConfig.white_snap()
     configs = {'tuned': base, 'tuned, theta density 1.3e-10 (bare circle)': base.with_(
         snap_density=base.snap_density[:3] + (1.32e-10,)), 'paper': EkfConfig.paper()}
     for start in ('route', 'outside'):

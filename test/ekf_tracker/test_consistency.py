@@ -44,7 +44,7 @@ def bounds(dof, runs=RUNS):
 @pytest.mark.slow
 @pytest.mark.parametrize('mode', ['markers', 'pose'])
 def test_tuned_nees_and_nis_inside_chi2_bounds(mode):
-    nees, nis, errs = monte_carlo(EkfConfig.tuned(), mode)
+    nees, nis, errs = monte_carlo(EkfConfig.white_snap(), mode)
     lo, hi = bounds(16)
     assert lo < nees.mean() < hi, (nees.mean(), lo, hi)
     dof = 9 if mode == 'markers' else 4
@@ -63,7 +63,7 @@ def test_paper_preset_is_overconfident_in_theta_and_less_accurate():
     # R_theta = 0.0005^2 rad^2 claims 0.5 mrad; triangulated markers 0.5 m apart give
     # several mrad: the paper preset's NEES is far above its bound.
     nees_p, _, errs_p = monte_carlo(EkfConfig.paper(), 'pose', runs=4)
-    _, _, errs_t = monte_carlo(EkfConfig.tuned(), 'pose', runs=4)
+    _, _, errs_t = monte_carlo(EkfConfig.white_snap(), 'pose', runs=4)
     assert nees_p.mean() > bounds(16, 4)[1]
     for key in ('rms_pos_xy_m', 'rms_theta_rad', 'rms_vel_xy_mps', 'rms_omega_radps'):
         assert np.mean([e[key] for e in errs_p]) > np.mean([e[key] for e in errs_t])
@@ -71,7 +71,7 @@ def test_paper_preset_is_overconfident_in_theta_and_less_accurate():
 
 def test_a_mistuned_filter_fails_the_nees_bounds():
     # the test can fail: 100x too little process noise makes the filter overconfident
-    tuned = EkfConfig.tuned()
+    tuned = EkfConfig.white_snap()
     low_q = tuned.with_(snap_density=tuple(q / 100 for q in tuned.snap_density))
     nees, _, _ = monte_carlo(low_q, 'markers', runs=3)
     assert nees.mean() > bounds(16, 3)[1]

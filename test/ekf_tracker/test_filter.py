@@ -32,7 +32,8 @@ def assert_finite(ekf):
 
 
 @pytest.mark.parametrize('mode', ['markers', 'pose'])
-@pytest.mark.parametrize('config', [EkfConfig.tuned(), EkfConfig.paper()], ids=['tuned', 'paper'])
+@pytest.mark.parametrize('config', [EkfConfig.white_snap(), EkfConfig.paper()],
+                         ids=['white_snap', 'paper'])
 def test_numpy_engine_equals_filterpy_reference(mode, config):
     data = samples(3.0, seed=4, drop_probability=0.1)
     fast, ref = WinderEkf(config), WinderEkf(config, engine='filterpy')
@@ -42,7 +43,7 @@ def test_numpy_engine_equals_filterpy_reference(mode, config):
 
 
 def test_initialisation_from_two_fixes_is_their_difference():
-    ekf = WinderEkf(EkfConfig.tuned(init_fixes=2))
+    ekf = WinderEkf(EkfConfig.white_snap(init_fixes=2))
     data = samples(1.0)
     assert ekf.update_markers(data[0].t, data[0].markers, data[0].covs) == 'init_pending'
     assert not ekf.initialised
@@ -55,7 +56,7 @@ def test_initialisation_from_two_fixes_is_their_difference():
     d = data[1].pose - data[0].pose
     assert np.allclose(ekf.state[4:8], d / dt)
     # the claimed velocity variance covers the two-point difference and the acceleration
-    sigma_acc = EkfConfig.tuned().init_sigma_acc[0]
+    sigma_acc = EkfConfig.white_snap().init_sigma_acc[0]
     assert ekf.covariance[4, 4] == pytest.approx(
         (data[0].pose_cov[0, 0] + data[1].pose_cov[0, 0]) / dt ** 2
         + sigma_acc ** 2 * dt ** 2 / 4.0, rel=0.01)
@@ -63,17 +64,17 @@ def test_initialisation_from_two_fixes_is_their_difference():
 
 
 def test_initialisation_from_a_fit_of_the_first_fixes():
-    n = EkfConfig.tuned().init_fixes
+    n = EkfConfig.white_snap().init_fixes
     errors, sigmas, two_fix = [], [], []
     for seed in range(30):
         data = samples(0.5, seed=seed)
-        ekf = WinderEkf(EkfConfig.tuned())
+        ekf = WinderEkf(EkfConfig.white_snap())
         out = feed(ekf, data[:n])
         assert out == ['init_pending'] * (n - 1) + ['initialised']
         assert ekf.time == data[n - 1].t
         errors.append(ekf.state[4:8] - data[n - 1].truth[4:8])
         sigmas.append(np.sqrt(np.diag(ekf.covariance)[4:8]))
-        pair = WinderEkf(EkfConfig.tuned(init_fixes=2))
+        pair = WinderEkf(EkfConfig.white_snap(init_fixes=2))
         feed(pair, data[n - 2:n])
         two_fix.append(pair.state[4:8] - data[n - 1].truth[4:8])
         assert_finite(ekf)
@@ -88,7 +89,7 @@ def test_initialisation_from_a_fit_of_the_first_fixes():
 
 
 def test_converges_and_tracks_the_circle():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(10.0)
     feed(ekf, data)
     err = ekf.state - data[-1].truth
@@ -102,7 +103,7 @@ def test_converges_and_tracks_the_circle():
 def test_theta_stays_continuous_over_laps_with_wrapped_measurements():
     # 2.2 laps; pose mode measurements carry theta wrapped to (-pi, pi]
     data = samples(40.0, burst_rate_hz=0.0)
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     thetas = []
     for s in data:
         assert -math.pi < s.pose[3] <= math.pi
@@ -116,7 +117,7 @@ def test_theta_stays_continuous_over_laps_with_wrapped_measurements():
 
 
 def test_predict_at_does_not_mutate_and_matches_the_model():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     feed(ekf, samples(3.0))
     x0, p0, t0 = ekf.state, ekf.covariance, ekf.time
     mean, cov = ekf.predict_at(t0 + 0.5)
@@ -141,7 +142,7 @@ def test_paper_q_is_added_once_per_step():
 
 
 def test_outlier_is_gated_and_counted():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(4.0)
     feed(ekf, data[:300])
     bad = data[300]
@@ -156,12 +157,12 @@ def test_outlier_is_gated_and_counted():
 
 def test_late_measurement_is_applied_at_its_stamp():
     data = samples(3.0, seed=2)
-    in_order = WinderEkf(EkfConfig.tuned())
+    in_order = WinderEkf(EkfConfig.white_snap())
     feed(in_order, data)
     swapped = list(data)
     k = 200
     swapped.insert(k + 3, swapped.pop(k))        # one measurement arrives 30 ms late
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     outcomes = feed(ekf, swapped)
     assert outcomes.count('replayed') == 1
     assert ekf.counters['replayed'] == 1
@@ -171,7 +172,7 @@ def test_late_measurement_is_applied_at_its_stamp():
 
 def test_too_late_measurement_is_rejected():
     data = samples(3.0)
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     feed(ekf, data[:250])
     x = ekf.state
     old = data[200]                               # 0.5 s late: beyond history_s 0.3 s
@@ -183,7 +184,7 @@ def test_too_late_measurement_is_rejected():
 @pytest.mark.parametrize('breakage', ['nan_marker', 'inf_stamp', 'nan_cov', 'not_pd',
                                       'asymmetric', 'shape', 'missing_cov', 'degenerate'])
 def test_bad_marker_input_is_rejected_and_counted(breakage):
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(2.0)
     feed(ekf, data[:100])
     s = data[100]
@@ -213,7 +214,7 @@ def test_bad_marker_input_is_rejected_and_counted(breakage):
 
 
 def test_bad_pose_input_is_rejected_and_counted():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(2.0)
     feed(ekf, data[:100], 'pose')
     s = data[100]
@@ -229,7 +230,7 @@ def test_bad_pose_input_is_rejected_and_counted():
 
 
 def test_time_going_backwards_restarts_the_filter():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(6.0)
     feed(ekf, data[:500])                              # up to t = 5 s
     # a restarted simulator: stamps from 0 again
@@ -244,7 +245,7 @@ def test_time_going_backwards_restarts_the_filter():
 
 
 def test_gap_of_seconds_reinitialises():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(10.0)
     before = [s for s in data if s.t < 3.0]
     after = [s for s in data if s.t > 6.0]
@@ -258,14 +259,14 @@ def test_gap_of_seconds_reinitialises():
 
 
 def test_short_gap_is_bridged_without_reset():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(6.0)
     out = feed(ekf, [s for s in data if not 2.0 < s.t < 2.6])
     assert 'reset_gap' not in out and ekf.counters['gated'] == 0
 
 
 def test_jump_of_metres_reinitialises_after_consecutive_gates():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(6.0)
     feed(ekf, data[:300])
     shift = np.array([1.5, -2.0, 0.0])
@@ -283,7 +284,7 @@ def test_jump_of_metres_reinitialises_after_consecutive_gates():
 
 
 def test_repeated_stamp_is_applied_without_prediction():
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     data = samples(1.0)
     feed(ekf, data[:50])
     s = data[50]
@@ -298,8 +299,8 @@ def test_marker_layout_from_config_is_used():
     cfg = syn.SyntheticConfig(duration_s=4.0, layout=layout, drop_probability=0.0,
                               burst_rate_hz=0.0)
     data = list(syn.stream(cfg))
-    good = WinderEkf(EkfConfig.tuned(markers=layout))
-    wrong = WinderEkf(EkfConfig.tuned())
+    good = WinderEkf(EkfConfig.white_snap(markers=layout))
+    wrong = WinderEkf(EkfConfig.white_snap())
     feed(good, data)
     feed(wrong, data)
     assert good.counters['gated'] == 0
@@ -320,14 +321,14 @@ def test_config_validation():
         WinderEkf(engine='torch')
 
 
-BIASED = EkfConfig.tuned(bias_sigma=(6e-4, 6e-4, 4e-4, 3e-4), bias_time_constant_s=1.5)
+BIASED = EkfConfig.white_snap(bias_sigma=(6e-4, 6e-4, 4e-4, 3e-4), bias_time_constant_s=1.5)
 
 
 @pytest.mark.parametrize('mode', ['markers', 'pose'])
 def test_bias_states_numpy_engine_equals_filterpy_reference(mode):
     data = samples(3.0, seed=5, drop_probability=0.1)
     fast, ref = WinderEkf(BIASED), WinderEkf(BIASED, engine='filterpy')
-    assert fast.dim == ref.dim == 20 and WinderEkf(EkfConfig.tuned()).dim == 16
+    assert fast.dim == ref.dim == 20 and WinderEkf(EkfConfig.white_snap()).dim == 16
     assert feed(fast, data, mode) == feed(ref, data, mode)
     assert np.allclose(fast.state, ref.state, rtol=1e-9, atol=1e-12)
     assert np.allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)

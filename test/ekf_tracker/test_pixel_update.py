@@ -4,29 +4,26 @@ import copy
 import dataclasses
 from functools import lru_cache
 import math
-from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
+from site_helpers import default_site
 
 from ekf_tracker import model
 from ekf_tracker import pixel_update as pu
 from ekf_tracker.filter import EkfConfig, WinderEkf
 from lsvls_core.distortion import distort_normalized
-from lsvls_core.rig import load_site
 
-RIG = Path(__file__).resolve().parents[2] / 'params' / 'rig.yaml'
 DISTORTION = (-0.08, 0.02, 0.001, -0.002, 0.003)
 #: s: on the default route cameras 5 and 6 see all three markers in this window
 T_SEEN = (3.6, 5.8)
 SIGMA_PX = pu.DEFAULT_PIXEL_SIGMA_PX
 
 
-@lru_cache(maxsize=1)
-def site():
-    return load_site(RIG)
+#: the default rig; called from helpers and parametrisations, hence not the fixture
+site = default_site
 
 
 def body():
@@ -60,7 +57,7 @@ def frames(t_start, t_end, seed=0, cameras=(5, 6), noise=SIGMA_PX):
 
 @lru_cache(maxsize=1)
 def _converged():
-    ekf = WinderEkf(EkfConfig.tuned(), pixel=pixel_config())
+    ekf = WinderEkf(EkfConfig.white_snap(), pixel=pixel_config())
     for f in frames(T_SEEN[0], T_SEEN[0] + 1.0, seed=11):
         ekf.update_pixels(*f)
     assert ekf.initialised and ekf.counters['applied'] > 150
@@ -230,8 +227,8 @@ def test_property_true_pixels_barely_move_a_converged_filter_and_order_does_not_
 
 def test_engines_agree_on_pixel_updates():
     data = frames(T_SEEN[0], T_SEEN[0] + 0.5, seed=3)
-    fast = WinderEkf(EkfConfig.tuned(), pixel=pixel_config())
-    ref = WinderEkf(EkfConfig.tuned(), engine='filterpy', pixel=pixel_config())
+    fast = WinderEkf(EkfConfig.white_snap(), pixel=pixel_config())
+    ref = WinderEkf(EkfConfig.white_snap(), engine='filterpy', pixel=pixel_config())
     assert [fast.update_pixels(*f) for f in data] == [ref.update_pixels(*f) for f in data]
     assert np.allclose(fast.state, ref.state, rtol=1e-9, atol=1e-12)
     assert np.allclose(fast.covariance, ref.covariance, rtol=1e-7, atol=1e-15)
@@ -239,12 +236,12 @@ def test_engines_agree_on_pixel_updates():
 
 def test_late_frames_are_replayed_to_the_in_order_result():
     data = frames(T_SEEN[0], T_SEEN[0] + 1.2, seed=5)
-    in_order = WinderEkf(EkfConfig.tuned(), pixel=pixel_config())
+    in_order = WinderEkf(EkfConfig.white_snap(), pixel=pixel_config())
     for f in data:
         in_order.update_pixels(*f)
     # every fifth frame arrives 25 ms late (after the frames of the next 2.5 periods)
     arrival = [f[0] + (0.025 if i % 5 == 0 else 0.0) for i, f in enumerate(data)]
-    late = WinderEkf(EkfConfig.tuned(), pixel=pixel_config())
+    late = WinderEkf(EkfConfig.white_snap(), pixel=pixel_config())
     outcomes = [late.update_pixels(*data[i]) for i in np.argsort(arrival, kind='stable')]
     assert outcomes.count('replayed') > 20
     assert late.time == in_order.time
@@ -303,7 +300,7 @@ def test_planar_pose_needs_three_blobs_of_the_layout():
 
 
 def test_pixel_frames_alone_initialise_the_filter():
-    ekf = WinderEkf(EkfConfig.tuned(), pixel=pixel_config())
+    ekf = WinderEkf(EkfConfig.white_snap(), pixel=pixel_config())
     outcomes = [ekf.update_pixels(*f) for f in frames(T_SEEN[0], T_SEEN[0] + 0.3, seed=8,
                                                       cameras=(6,))]
     assert 'initialised' in outcomes and outcomes[0] == 'init_pending'
@@ -311,7 +308,7 @@ def test_pixel_frames_alone_initialise_the_filter():
     assert np.linalg.norm(ekf.state[:2] - truth[:2]) < 0.003
     assert np.linalg.norm(ekf.state[4:6] - truth[4:6]) < 0.1
     # a frame without three blobs is no fix: it waits
-    fresh = WinderEkf(EkfConfig.tuned(), pixel=pixel_config())
+    fresh = WinderEkf(EkfConfig.white_snap(), pixel=pixel_config())
     cam = site().camera(6)
     assert fresh.update_pixels(4.0, cam, true_pixels(cam, 4.0)[:2]) == 'init_pending'
     assert fresh.counters['init_pending'] == 1 and not fresh.initialised
@@ -319,7 +316,7 @@ def test_pixel_frames_alone_initialise_the_filter():
 
 def test_markers_initialise_and_pixels_continue():
     route = site().route
-    ekf = WinderEkf(EkfConfig.tuned(init_fixes=5), pixel=pixel_config())
+    ekf = WinderEkf(EkfConfig.white_snap(init_fixes=5), pixel=pixel_config())
     cov = np.broadcast_to(np.eye(3) * 0.002 ** 2, (3, 3, 3))
     for k in range(5):
         t = 3.6 + 0.01 * k

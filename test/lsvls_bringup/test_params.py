@@ -39,12 +39,6 @@ from triangulation.triangulate import TriangulatorConfig
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope='module')
-def site():
-    from lsvls_core.paths import default_rig_file
-    from lsvls_core.rig import load_site
-    return load_site(default_rig_file())
-
 
 # ------------------------------------------------------------------ the shipped files
 def test_every_shipped_params_file_is_what_its_table_renders():

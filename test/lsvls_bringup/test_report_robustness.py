@@ -18,8 +18,7 @@ from lsvls_bringup.report import write_report
 from lsvls_bringup.report_markdown import offline_presets_section
 from lsvls_bringup.run_data import ACTIVE, GROUND_TRUTH, MARKERS_HIDDEN, ODOM
 from lsvls_bringup.run_evaluation import evaluate
-from lsvls_core.paths import default_rig_file, params_dir
-from lsvls_core.rig import load_site
+from lsvls_core.paths import params_dir
 
 T = TYPESTORE.types
 ODOM_TYPE = 'nav_msgs/msg/Odometry'
@@ -27,11 +26,6 @@ ACTIVE_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 BLOBS_TYPE = 'geometry_msgs/msg/PolygonStamped'
 ALL_FIGURES = {'fig7_truth_vs_estimate.png', 'fig8_relative_errors.png',
                'fig6b_camera_schedule.png', 'top_view.png'}
-
-
-@pytest.fixture(scope='module')
-def site():
-    return load_site(default_rig_file())
 
 
 def _header(t: float):

@@ -33,7 +33,7 @@ def evaluate(preset: str, mode: str, runs: int, duration_s: float, burn_in_s: fl
         route = CircularRoute(start_azimuth=float(rng.uniform(-math.pi, math.pi)))
         cfg = syn.SyntheticConfig(duration_s=duration_s, seed=m, route=route,
                                   wobble_density=None if wobble else (0.0, 0.0, 0.0, 0.0))
-        config = EkfConfig.tuned() if preset == 'tuned' else EkfConfig.paper()
+        config = EkfConfig.white_snap() if preset == 'tuned' else EkfConfig.paper()
         result = syn.run(WinderEkf(config), list(syn.stream(cfg)), mode, burn_in_s=burn_in_s)
         rows.append(syn.errors(result))
         nees.append(syn.nees(result).mean())

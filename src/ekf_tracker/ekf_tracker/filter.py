@@ -3,7 +3,7 @@ measurement-bias states of ``EkfConfig.bias_sigma``), ROS-free.
 
 Usage (offline)::
 
-    ekf = WinderEkf(EkfConfig.tuned())
+    ekf = WinderEkf(EkfConfig.white_snap())
     ekf.update_markers(t, markers, covs)      # (3, 3) m and (3, 3, 3) m^2, world frame
     ekf.update_pose(t, pose, cov)             # (4,) x y z theta and (4, 4)
     ekf.update_pixels(t, camera, blobs)       # one camera's (K, 2+) blobs px (pixel mode)
@@ -207,10 +207,12 @@ class EkfConfig:
         return cls(**base)
 
     @classmethod
-    def tuned(cls, route: CircularRoute | None = None, **overrides) -> EkfConfig:
-        """White-snap Q from the route's dynamics, R = the covariance of each measurement.
-
-        See ``tuned_snap_density``.
+    def white_snap(cls, route: CircularRoute | None = None, **overrides) -> EkfConfig:
+        """White-snap Q from the route's dynamics, R = the covariance of each measurement,
+        no R factor and no bias states (16 states): the filter for white measurement errors,
+        as the synthetic stream (``ekf_tracker.synthetic``) has them. The shipped ``tuned``
+        preset (params/ekf_tuned.yaml, ``presets.preset_config('tuned')``) adds the R factor
+        and the four bias states (20 states). See ``tuned_snap_density``.
         """
         base = dict(process_model='white_snap', snap_density=tuned_snap_density(route),
                     use_measurement_covariance=True)
@@ -286,7 +288,7 @@ class WinderEkf:
         """
         if engine not in ('numpy', 'filterpy'):
             raise ValueError(f'ekf: engine must be numpy or filterpy, got {engine!r}')
-        self.config = config or EkfConfig.tuned()
+        self.config = config or EkfConfig.white_snap()
         self.pixel = pixel or PixelConfig()
         self.engine = engine
         #: the prepared update of the last pixel frame applied in order (or replayed),

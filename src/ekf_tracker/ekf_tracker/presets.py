@@ -12,7 +12,7 @@ from lsvls_core.route import CircularRoute
 PRESETS = ('paper', 'tuned')
 
 #: The shipped tuned preset models the two parts of the triangulation error that the
-#: white-noise ``EkfConfig.tuned()`` does not (docs/ekf_tracker.md, "The measurement bias"):
+#: white-noise ``EkfConfig.white_snap()`` does not (docs/ekf_tracker.md, "The measurement bias"):
 #:
 #: * R factor: consecutive frame sets share frames -- each blob is interpolated between
 #:   two frames, and every frame serves two epochs -- so the fast part of their errors
@@ -26,7 +26,7 @@ PRESETS = ('paper', 'tuned')
 #:
 #: With these the time-averaged NEES (x, y, theta) of the filter on the simulated pipeline
 #: (``lsvls_bringup.simulated_pipeline``, seeds 5-8) is 3.04 and the NIS 7.98 (9 dof);
-#: without the bias states the NEES was 21.3. ``EkfConfig.tuned()`` keeps R x 1 and no
+#: without the bias states the NEES was 21.3. ``EkfConfig.white_snap()`` keeps R x 1 and no
 #: bias: its synthetic stream has white errors.
 TUNED_COV_SCALE = 1.25
 #: Gated fixes in a row before the filter restarts from their fit. A manoeuvre outside the
@@ -50,7 +50,7 @@ def preset_config(name: str, route: CircularRoute | None = None) -> EkfConfig:
     if name == 'paper':
         return EkfConfig.paper()
     if name == 'tuned':
-        return EkfConfig.tuned(route, measurement_cov_scale=TUNED_COV_SCALE,
+        return EkfConfig.white_snap(route, measurement_cov_scale=TUNED_COV_SCALE,
                                bias_sigma=TUNED_BIAS_SIGMA,
                                bias_time_constant_s=TUNED_BIAS_TIME_S,
                                max_consecutive_gated=TUNED_MAX_CONSECUTIVE_GATED)
