@@ -6,7 +6,8 @@
 
 camera_scheduler:
   ros__parameters:
-    # site file ('' = params/rig.yaml) [-] (read-only)
+    # rig file (params/rig.yaml format: cameras, route, marker layout); '' = the default
+    # params/rig.yaml [-] (read-only)
     rig_file: ''
     # visibility oracle [-] one of: footprint, sector (read-only)
     policy: 'footprint'

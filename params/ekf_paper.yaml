@@ -8,7 +8,8 @@
 
 ekf_tracker:
   ros__parameters:
-    # site file giving the marker layout; empty = params/rig.yaml [-] (read-only)
+    # rig file (params/rig.yaml format: cameras, route, marker layout); '' = the default
+    # params/rig.yaml [-] (read-only)
     rig_file: ''
     # markers: fuse /winder/markers (9-vector, nonlinear h); pose: fuse /winder/pose_measured (H
     # = [I4 0]); pixels: fuse each camera's /camera_NN/blobs on its own (pixel_front; no bias

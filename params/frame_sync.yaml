@@ -4,7 +4,8 @@
 
 frame_sync:
   ros__parameters:
-    # site file (params/rig.yaml format); '' = the default rig [-] (read-only)
+    # rig file (params/rig.yaml format: cameras, route, marker layout); '' = the default
+    # params/rig.yaml [-] (read-only)
     rig_file: ''
     # nominal camera frame period [s], range [0.0001, 1.0] (read-only)
     period_s: 0.01

@@ -4,7 +4,8 @@
 
 triangulator:
   ros__parameters:
-    # site file (params/rig.yaml format); '' = the default rig [-] (read-only)
+    # rig file (params/rig.yaml format: cameras, route, marker layout); '' = the default
+    # params/rig.yaml [-] (read-only)
     rig_file: ''
     # one-sigma noise of a blob centre in one raw frame (0.5 px Gaussian + integer rounding)
     # [px], range [0.001, 100.0]

@@ -8,7 +8,8 @@
 
 /**/wiimote_driver:
   ros__parameters:
-    # site/rig file; '' = the default params/rig.yaml [-] (read-only)
+    # rig file (params/rig.yaml format: cameras, route, marker layout); '' = the default
+    # params/rig.yaml [-] (read-only)
     rig_file: ''
     # sim: rig file whose camera model renders the blobs (the true rig); '' = rig_file.
     # camera_info and everything else use rig_file [-] (read-only)

@@ -4,7 +4,8 @@
 
 winder_controller:
   ros__parameters:
-    # site file with the route; '' = params/rig.yaml [-] (read-only)
+    # rig file (params/rig.yaml format: cameras, route, marker layout); '' = the default
+    # params/rig.yaml [-] (read-only)
     rig_file: ''
     # route radius override (0 = the rig file's) [m], range [0.0, 1000.0] (read-only)
     route_radius_m: 0.0

@@ -4,7 +4,8 @@
 
 winder_sim:
   ros__parameters:
-    # site file with the route and the marker layout; '' = params/rig.yaml [-] (read-only)
+    # rig file (params/rig.yaml format: cameras, route, marker layout); '' = the default
+    # params/rig.yaml [-] (read-only)
     rig_file: ''
     # child frame of the ground-truth odometry [-] (read-only)
     base_frame: 'winder_base'

@@ -158,3 +158,30 @@ def test_the_main_job_refuses_an_unknown_parameter_before_starting(tmp_path):
 def test_every_node_in_the_graph_has_a_table():
     for name, (module, _) in NODE_PARAMS.items():
         assert module in PARAMETER_TABLES, name
+
+
+def test_a_node_takes_a_former_name_and_refuses_an_unknown_one():
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from triangulation.frame_sync_node import FrameSyncNode
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        node = FrameSyncNode(context=context,
+                             parameter_overrides=[Parameter('slop', value=0.004),
+                                                  Parameter('max_wait_s', value=0.02)])
+        try:
+            assert node.sync.config.slop_s == 0.004 and node.sync.config.max_wait_s == 0.02
+            assert node.get_parameter('slop_s').value == 0.004
+        finally:
+            node.destroy_node()
+        with pytest.raises(ParameterError, match="unknown parameter 'slopp_s'"):
+            FrameSyncNode(context=context, parameter_overrides=[Parameter('slopp_s', value=1.0)])
+        with pytest.raises(ParameterError, match="'max_wait_s'.*must be a float"):
+            FrameSyncNode(context=context,
+                          parameter_overrides=[Parameter('max_wait_s', value='soon')])
+    finally:
+        rclpy.shutdown(context=context)

@@ -7,12 +7,12 @@ simulations resolve the same params files against them (``lsvls_core.params``). 
 from __future__ import annotations
 
 from camera_scheduler.core import POLICIES, SchedulerConfig
-from lsvls_core.params import ParamSpec
+from lsvls_core.params import ParamSpec, RIG_FILE
 
 _C = SchedulerConfig()
 
 SCHEDULER_SPECS = (
-    ParamSpec('rig_file', '', "site file ('' = params/rig.yaml)", read_only=True),
+    RIG_FILE,
     ParamSpec('policy', _C.policy, 'visibility oracle', choices=POLICIES, read_only=True),
     ParamSpec('decision_rate_hz', 50.0, 'rate of the decision timer', 'Hz', 1.0, 1000.0,
               read_only=True),

@@ -16,14 +16,13 @@ from ekf_tracker.filter import EkfConfig, PAPER_Q_STEP, PAPER_R_POSE, tuned_snap
 from ekf_tracker.pixel_front import PixelFrontConfig
 from ekf_tracker.pixel_update import DEFAULT_PIXEL_SIGMA_PX, PixelConfig
 from ekf_tracker.presets import CONFIG_SCALARS, CONFIG_TUPLES, preset_config, PRESET_MODES
-from lsvls_core.params import ParamSpec, render_yaml
+from lsvls_core.params import ParamSpec, render_yaml, RIG_FILE
 from lsvls_core.route import CircularRoute
 
 _TUNED = preset_config('tuned')  # the node's defaults are the tuned preset
 
 EKF_SPECS = (
-    ParamSpec('rig_file', '', 'site file giving the marker layout; empty = params/rig.yaml',
-              read_only=True),
+    RIG_FILE,
     ParamSpec('measurement_mode', PRESET_MODES['tuned'], 'markers: fuse /winder/markers '
               '(9-vector, nonlinear h); pose: fuse /winder/pose_measured (H = [I4 0]); pixels: '
               "fuse each camera's /camera_NN/blobs on its own (pixel_front; no bias states)",

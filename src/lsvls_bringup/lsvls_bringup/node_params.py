@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from lsvls_core.params import ParamSpec
+from lsvls_core.params import ParamSpec, RIG_FILE
 
 PLAYER_SPECS = (
     ParamSpec('bag_path', '', 'bag directory to play'),
@@ -42,7 +42,7 @@ RECORDER_SPECS = (
 )
 
 VISUALIZATION_SPECS = (
-    ParamSpec('rig_file', '', "site/rig file; '' = params/rig.yaml", read_only=True),
+    RIG_FILE,
     ParamSpec('publish_rate_hz', 2.0, 'MarkerArray rate', 'Hz', minimum=0.1, maximum=50.0,
               aliases=('publish_rate',)),
     ParamSpec('path_length', 2000, 'poses kept in /winder/path', '-', minimum=10,

@@ -133,6 +133,11 @@ class ParamSpec:
         return value
 
 
+#: The ``rig_file`` parameter every node that needs the rig has.
+RIG_FILE = ParamSpec('rig_file', '', "rig file (params/rig.yaml format: cameras, route, marker "
+                     "layout); '' = the default params/rig.yaml", read_only=True)
+
+
 def defaults(specs: Sequence[ParamSpec]) -> dict[str, Any]:
     """{name: default} of a table (lists copied)."""
     return {s.name: list(s.default) if isinstance(s.default, (list, tuple)) else s.default

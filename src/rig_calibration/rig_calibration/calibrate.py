@@ -3,8 +3,8 @@ r"""Command line: calibrate the rig from a simulated wand wave and winder lap.
     python -m rig_calibration.calibrate --simulate --seed 1 --site params/rig.yaml \\
         --out /tmp/calibrated.yaml [--force]
 
-``--simulate`` perturbs the site file into a true rig (issue 14's start error),
-renders a wand wave and a winder lap through it, calibrates from the site file,
+``--simulate`` perturbs the rig file into a true rig (issue 14's start error),
+renders a wand wave and a winder lap through it, calibrates from the rig file,
 writes the calibrated rig (every key explicit) and prints the report and the
 errors against the truth. Exit status 0 on success, 2 on bad input (the message
 names the camera and what is missing), 3 when ``--out`` exists without ``--force``.
@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--simulate', action='store_true', required=True,
                    help='calibrate from a simulated wave (recorded bags are not read yet)')
     p.add_argument('--seed', type=int, default=1, help='seed of the simulated true rig')
-    p.add_argument('--site', default='params/rig.yaml', help='site file to start from')
+    p.add_argument('--site', default='params/rig.yaml', help='rig file to start from')
     p.add_argument('--out', required=True, help='calibrated rig file to write')
     p.add_argument('--force', action='store_true', help='overwrite --out')
     p.add_argument('--duration', type=float, default=WaveConfig.duration_s,

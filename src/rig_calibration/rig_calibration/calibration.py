@@ -3,7 +3,7 @@
 Steps: recognise the wand in each camera's blobs (``rig_calibration.wand``);
 check every camera has enough, well spread, non-planar samples (else
 CalibrationInputError naming the camera); triangulate the wand frames with the
-site file's cameras; bundle-adjust poses, intrinsics, distortion and wand
+rig file's cameras; bundle-adjust poses, intrinsics, distortion and wand
 frames (``rig_calibration.bundle``) with the reference camera's pose held;
 re-associate all blobs to the adjusted wand by reprojection (recovering
 partly visible wands, dropping ghosts and outliers) and adjust again; then

@@ -31,7 +31,7 @@ class CameraReport:
     rejected : its observations dropped as ghosts or outliers
     reprojection_rms_px : RMS over u and v of its final residuals, px
     position_change_m, rotation_change_deg, focal_change_percent (fx),
-    principal_point_change_px : calibrated minus site file
+    principal_point_change_px : calibrated minus rig file
     distortion : calibrated (k1, k2, p1, p2, k3)
     position_sigma_m, axis_sigma_deg, focal_sigma_percent : 1-sigma from the adjustment
         (zero for the reference camera's pose, which fixes the gauge)

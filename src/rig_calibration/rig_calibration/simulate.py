@@ -1,8 +1,8 @@
 """ROS-free simulator of a calibration session: a true rig, a wand wave, a winder lap.
 
 Everything is in the world frame ``map`` of the site (metres, z up). The *true
-rig* is a perturbed copy of the site file's cameras (what is really mounted);
-the site file stays what the estimator is told. Blob frames are what the
+rig* is a perturbed copy of the rig file's cameras (what is really mounted);
+the rig file stays what the estimator is told. Blob frames are what the
 Wiimotes report: per frame a dict ``camera_id -> (K, 2)`` float pixels (u, v),
 unlabelled and shuffled, at most 4 blobs, only cameras that see something.
 """
@@ -23,7 +23,7 @@ BlobFrame = dict[int, np.ndarray]
 
 @dataclass(frozen=True)
 class RigPerturbation:
-    """How far the mounted cameras are off the site file (issue 14's start error).
+    """How far the mounted cameras are off the rig file (issue 14's start error).
 
     position_sigma_m : per-axis sigma of the camera position, m
     axis_sigma_deg : per-axis sigma of a small rotation applied to each camera, deg

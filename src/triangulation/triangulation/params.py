@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from lsvls_core.params import ParamSpec
+from lsvls_core.params import ParamSpec, RIG_FILE
 from triangulation.pixel_noise import PixelNoiseConfig, QUANTISATION_SIGMA_PX
 from triangulation.time_offsets import DEFAULT_PRIOR_SIGMA_S
 
@@ -18,11 +18,9 @@ from triangulation.time_offsets import DEFAULT_PRIOR_SIGMA_S
 #: integer rounding (1/sqrt(12) px), px.
 DEFAULT_PIXEL_SIGMA_PX = math.sqrt(0.5 ** 2 + 1.0 / 12.0)
 
-_RIG = ParamSpec('rig_file', '', "site file (params/rig.yaml format); '' = the default rig",
-                 read_only=True)
 
 FRAME_SYNC_SPECS = (
-    _RIG,
+    RIG_FILE,
     ParamSpec('period_s', 0.01, 'nominal camera frame period', 's', 1e-4, 1.0, read_only=True,
               aliases=('period',)),
     ParamSpec('slop_s', 0.0075, 'a camera joins a set when it has a frame this close to the '
@@ -64,7 +62,7 @@ FRAME_SYNC_SPECS = (
 )
 
 TRIANGULATOR_SPECS = (
-    _RIG,
+    RIG_FILE,
     ParamSpec('pixel_sigma_px', DEFAULT_PIXEL_SIGMA_PX, 'one-sigma noise of a blob centre in '
               'one raw frame (0.5 px Gaussian + integer rounding)', 'px', 1e-3, 100.0,
               aliases=('pixel_sigma',)),

@@ -105,6 +105,8 @@ class TriangulatorConfig:
         weights the views and scales the covariances; the pixel gates above are for
         ``pixel_sigma_px`` and widen by the noisiest camera of a set (estimated / assumed
         sigma, at least 1); rate 0 = ``pixel_sigma_px`` for every camera and fixed gates
+    max_future_s, max_age_s : ``check_stamp`` refuses sets stamped more than this far ahead
+        of / behind the receiving clock
     """
 
     pixel_sigma_px: float = _d(TRIANGULATOR_SPECS, 'pixel_sigma_px')
@@ -121,6 +123,8 @@ class TriangulatorConfig:
     noise_adaptation_rate: float = _d(TRIANGULATOR_SPECS, 'noise_adaptation_rate')
     noise_floor_px: float = _d(TRIANGULATOR_SPECS, 'noise_floor_px')
     noise_ceiling_px: float = _d(TRIANGULATOR_SPECS, 'noise_ceiling_px')
+    max_future_s: float = _d(TRIANGULATOR_SPECS, 'max_future_s')
+    max_age_s: float = _d(TRIANGULATOR_SPECS, 'max_age_s')
 
     def __post_init__(self) -> None:
         if not self.pixel_sigma_px > 0:
@@ -197,11 +201,31 @@ class Triangulator:
         self._adapt = self.pixel_noise.config.rate > 0
         self.counters: Counter[str] = Counter()
         self.last_reason = ''
+        self._last_checked_stamp = -math.inf
 
     def _reject(self, reason: str) -> None:
         self.last_reason = reason
         self.counters[f'rejected_{reason}'] += 1
         return None
+
+    def check_stamp(self, stamp: float, now: float) -> str:
+        """'' when a set stamped ``stamp`` s, received at ``now`` s, may be solved; else the
+        reason, counted: ``future_stamp``, ``stale_stamp`` (``max_future_s``, ``max_age_s``)
+        or ``non_monotonic_stamp`` (not after the last accepted set).
+        """
+        if not math.isfinite(stamp):
+            reason = 'bad_stamp'
+        elif stamp > now + self.config.max_future_s:
+            reason = 'future_stamp'
+        elif stamp < now - self.config.max_age_s:
+            reason = 'stale_stamp'
+        elif stamp <= self._last_checked_stamp:
+            reason = 'non_monotonic_stamp'
+        else:
+            self._last_checked_stamp = stamp
+            return ''
+        self.counters[reason] += 1
+        return reason
 
     def solve(self, frame_set: FrameSet) -> TriangulationResult | None:
         """Triangulate one set; None (and ``last_reason``) when it cannot give a pose."""

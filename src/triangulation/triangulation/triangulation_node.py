@@ -46,14 +46,11 @@ class TriangulatorNode(Node):
         self.site = load_rig_parameter(p['rig_file'])
         self.frame_id = p['frame_id']
         self.rp_var = p['roll_pitch_variance_rad2']
-        self.max_future = p['max_future_s']
-        self.max_age = p['max_age_s']
         self.warn_throttle = p['warn_throttle_s']
         self.tri = Triangulator(self.site, config)
         self.diag = DiagnosticsReporter(self, 'triangulation')
         self._warnings = ThrottledWarnings(self)
         self.diag.counters = self.tri.counters
-        self._last_stamp = -float('inf')
         self._rejected_reported = 0
         self._residuals: dict[int, float] = {}
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped,
@@ -78,13 +75,11 @@ class TriangulatorNode(Node):
             return
         now = self.get_clock().now().nanoseconds * 1e-9
         self.diag.lag(now - stamp)
-        if stamp > now + self.max_future:
-            return self._drop('future_stamp')
-        if stamp < now - self.max_age:
-            return self._drop('stale_stamp')
-        if stamp <= self._last_stamp:
-            return self._drop('non_monotonic_stamp')
-        self._last_stamp = stamp
+        reason = self.tri.check_stamp(stamp, now)
+        if reason:
+            self._warnings.warn('drop', lambda: f'dropped /ir_frames set: {reason}',
+                                self.warn_throttle)
+            return None
         result = self.tri.solve_observations(stamp, observations)
         if result is None:
             self._warnings.warn('no_pose', lambda: f'no pose from set at {stamp:.3f}: '

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from lsvls_core.camera import WIIMOTE_RATE_HZ
-from lsvls_core.params import ParamSpec
+from lsvls_core.params import ParamSpec, RIG_FILE
 from wiimote_driver.hid_protocol import SENSITIVITY_BLOCKS
 from wiimote_driver.sim_backend import REALISTIC, SimParams
 from wiimote_driver.sim_faults import parse_camera_events, parse_world_ghosts
@@ -19,8 +19,7 @@ _D = SimParams()
 DRIVER_SPECS = (
     ParamSpec('camera_id', 1, 'id of this camera in the rig file (namespace camera_NN)',
               minimum=1, maximum=99, read_only=True),
-    ParamSpec('rig_file', '', "site/rig file; '' = the default params/rig.yaml",
-              read_only=True),
+    RIG_FILE,
     ParamSpec('truth_rig_file', '', "sim: rig file whose camera model renders the blobs (the "
               "true rig); '' = rig_file. camera_info and everything else use rig_file",
               read_only=True),
@@ -140,8 +139,7 @@ DRIVER_SPECS = tuple(
 MULTI_DRIVER_SPECS = (
     ParamSpec('camera_ids', [0], 'cameras to run; [] or [0] = every camera of the rig',
               read_only=True),
-    ParamSpec('rig_file', '', "site/rig file; '' = the default params/rig.yaml",
-              read_only=True),
+    RIG_FILE,
     ParamSpec('poll_rate_hz', 250.0, 'rate of the shared timer that collects due frames',
               'Hz', minimum=10.0, maximum=2000.0, read_only=True),
 )

@@ -6,7 +6,7 @@ the same params files against them (``lsvls_core.params``). Units in each row.
 
 from __future__ import annotations
 
-from lsvls_core.params import ParamSpec
+from lsvls_core.params import ParamSpec, RIG_FILE
 from winder_controller.command_mux import TwistBounds
 from winder_controller.control_law import CommandLimits, ControlGains
 from winder_controller.pacing import PacingConfig
@@ -14,7 +14,7 @@ from winder_controller.pacing import PacingConfig
 _G, _L = ControlGains(), CommandLimits()   # the defaults live in the core's dataclasses
 
 CONTROLLER_SPECS = (
-    ParamSpec('rig_file', '', "site file with the route; '' = params/rig.yaml", read_only=True),
+    RIG_FILE,
     ParamSpec('route_radius_m', 0.0, "route radius override (0 = the rig file's)", 'm', 0.0,
               1000.0, read_only=True, aliases=('route_radius',)),
     ParamSpec('lap_period_s', 0.0, "lap period override (0 = the rig file's, 17.94 s by "
@@ -66,8 +66,7 @@ _BOUNDS = TwistBounds()
 _PACING = PacingConfig()
 
 WINDER_SIM_SPECS = (
-    ParamSpec('rig_file', '', 'site file with the route and the marker layout; '
-              "'' = params/rig.yaml", read_only=True),
+    RIG_FILE,
     ParamSpec('base_frame', 'winder_base', 'child frame of the ground-truth odometry',
               read_only=True),
     ParamSpec('rate_hz', 200.0, 'integration and ground-truth publishing rate', 'Hz',
