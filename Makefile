@@ -1,5 +1,5 @@
 # LSVLS: `make run` installs everything and runs the simulated system with its report;
-# `make test` installs everything and runs lint + the whole test suite;
+# `make test` installs everything and runs lint + the whole test suite (benchmarks: `make bench`);
 # `make scenarios` runs the scenario suite without ROS and writes docs/scenarios.md (+ .json).
 PYTHON ?= python3
 VENV ?= .venv
@@ -27,7 +27,7 @@ lint: install
 	$(VENV)/bin/ruff check src test scripts
 
 test: install lint
-	$(PY) -m pytest test
+	$(PY) -m pytest test --ignore=test/benchmarks
 
 scenarios: install
 	$(PY) -m lsvls_bringup.scenarios --workers 2 --md docs/scenarios.md --json docs/scenarios.json

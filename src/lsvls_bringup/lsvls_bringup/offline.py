@@ -77,11 +77,15 @@ def recorded_markers(contents: BagContents) -> list[tuple[float, np.ndarray, np.
 
 
 def run_ekf_on_markers(contents: BagContents, site: Site, preset: str,
-                       params_dir: Path) -> OfflineResult:
-    """The EKF core over the recorded markers."""
+                       params_dir: Path, extra: dict | None = None) -> OfflineResult:
+    """The EKF core over the recorded markers; ``extra``: {node name: (params file, ...)}
+    read after the shipped ones (the main job's ``--params-file NODE=FILE``).
+    """
+    extra = extra or {}
     from ekf_tracker.filter import WinderEkf
 
-    ekf = WinderEkf(ekf_config(site, preset, params_dir, mode='markers'))
+    ekf = WinderEkf(ekf_config(site, preset, params_dir, mode='markers',
+                               extra_params_files=extra.get('ekf_tracker', ())))
     rows = []
     measurements = recorded_markers(contents)
     start = time.process_time()
@@ -134,7 +138,7 @@ def pipeline_counters(sync, tri, ekf) -> dict:
 
 
 def run_pipeline_on_blobs(contents: BagContents, site: Site, preset: str,
-                          params_dir: Path) -> OfflineResult:
+                          params_dir: Path, extra: dict | None = None) -> OfflineResult:
     """The preset's chain over the recorded camera frames, as the node runs it: in markers
     mode synchroniser + triangulator + EKF cores, in pixels mode the pixel front end
     (``ekf_tracker.pixel_front``) and the EKF.
@@ -143,12 +147,15 @@ def run_pipeline_on_blobs(contents: BagContents, site: Site, preset: str,
     from triangulation.sync import FrameSynchroniser
     from triangulation.triangulate import Triangulator
 
-    values = ekf_parameters(preset, params_dir)
+    extra = extra or {}
+    values = ekf_parameters(preset, params_dir, extra.get('ekf_tracker', ()))
     if values['measurement_mode'] == 'pixels':
         return _pixels_on_blobs(contents, site, values)
-    sync = FrameSynchroniser(site.camera_ids, sync_config(params_dir))
-    tri = Triangulator(site, triangulator_config(params_dir))
-    ekf = WinderEkf(ekf_config(site, preset, params_dir, mode='markers'))
+    sync = FrameSynchroniser(site.camera_ids,
+                             sync_config(params_dir, extra.get('frame_sync', ())))
+    tri = Triangulator(site, triangulator_config(params_dir, extra.get('triangulator', ())))
+    ekf = WinderEkf(ekf_config(site, preset, params_dir, mode='markers',
+                               extra_params_files=extra.get('ekf_tracker', ())))
     rows = []
     sets = measurements = 0
     start = time.process_time()
@@ -215,7 +222,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--rig', default='', help='rig file (default params/rig.yaml)')
     parser.add_argument('--settle', type=float, default=SETTLE_S,
                         help=f'seconds skipped at the start (default {SETTLE_S})')
+    parser.add_argument('--params-file', action='append', default=[], metavar='NODE=FILE',
+                        help='extra parameters for frame_sync, triangulator or ekf_tracker, '
+                             'as given to the main job (repeatable)')
     args = parser.parse_args(argv)
+    from lsvls_bringup.bringup import parse_params_overrides
+
+    try:
+        extra = parse_params_overrides(args.params_file)
+    except ValueError as exc:
+        parser.error(str(exc))
     from lsvls_core.paths import default_rig_file, params_dir
     from lsvls_core.rig import load_site
 
@@ -224,7 +240,11 @@ def main(argv: list[str] | None = None) -> int:
     if contents.truncated:
         print(f'warning: truncated bag: {contents.problem}', file=sys.stderr)
     runner = run_pipeline_on_blobs if args.source == 'blobs' else run_ekf_on_markers
-    result = runner(contents, site, args.preset, params_dir())
+    try:
+        result = runner(contents, site, args.preset, params_dir(), extra)
+    except ValueError as exc:   # ParameterError, ConfigError: a bad params file
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
     try:
         report, *_ = evaluate_series(contents, site, result.estimate, result.covariances,
                                      settle_s=args.settle, label=f'{args.source} estimates')
