@@ -31,8 +31,8 @@ ekf_tracker:
     # published 1/this after it) [Hz], range [1.0, 10000.0] (read-only)
     max_publish_rate_hz: 200.0
     # publish the journal of every input and publish on /ekf_tracker/inputs
-    # (ekf_tracker.tracker; the main job records it, and `offline BAG --source journal`
-    # reproduces /winder/odom from it) [-] (read-only)
+    # (ekf_tracker.tracker; the main job records it, and `python -m lsvls_bringup.journal_replay
+    # BAG` reproduces /winder/odom from it) [-] (read-only)
     record_inputs: true
     # world frame of the pose [-] (read-only)
     frame_id: 'map'

@@ -11,8 +11,8 @@ winder_sim:
     base_frame: 'winder_base'
     # integration and ground-truth publishing rate [Hz], range [100.0, 2000.0] (read-only)
     rate_hz: 200.0
-    # publish /clock and run on simulated time (fixed steps of 1/rate, paced by time_scale) [-]
-    # (read-only)
+    # publish /clock and run on simulated time (fixed steps of 1/rate_hz, paced by time_scale)
+    # [-] (read-only)
     publish_clock: false
     # real-time factor with publish_clock (2.0 = twice as fast as the wall clock) [-], range
     # [0.01, 100.0] (read-only)
@@ -53,13 +53,13 @@ winder_sim:
     # when one matches or leaves) [s], range [0.005, 1.0] (read-only)
     publisher_check_period_s: 0.05
     # a command with |linear.x| above this is rejected as implausible (below it the plant
-    # saturates to max_speed) [m/s], range [0.01, 1000.0] (read-only)
+    # saturates to max_speed_mps) [m/s], range [0.01, 1000.0] (read-only)
     reject_speed_above_m_s: 10.0
     # a command with |angular.z| above this is rejected as implausible [rad/s], range [0.01,
     # 1000.0] (read-only)
     reject_yaw_rate_above_rad_s: 10.0
-    # start on the route at initial_azimuth, heading along it; false = at initial_x, initial_y,
-    # initial_yaw [-] (read-only)
+    # start on the route at initial_azimuth_rad, heading along it; false = at initial_x_m,
+    # initial_y_m, initial_yaw_rad [-] (read-only)
     start_on_route: true
     # start azimuth about the route centre [rad], range [-10.0, 10.0] (read-only)
     initial_azimuth_rad: 0.0

@@ -197,6 +197,14 @@ class EkfNode(Node):
                 self.pred_pub.publish(pose_msg_from_state(ahead.t_s, self._frame, ahead.mean,
                                                           ahead.covariance, self._unobserved))
 
+    def destroy_node(self) -> None:
+        """Publish the rest of the journal (delivered if the subscribers still listen)."""
+        try:
+            self._flush_journal(self._now())
+        except Exception:  # noqa: BLE001 - shutting down: the context may be gone
+            pass
+        super().destroy_node()
+
     def _flush_journal(self, now: float) -> None:
         """Publish the journal records since the last flush (one message)."""
         self._journal_flushed = now

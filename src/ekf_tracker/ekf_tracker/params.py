@@ -44,7 +44,7 @@ EKF_SPECS = (
               1.0, 10000.0, read_only=True),
     ParamSpec('record_inputs', True, 'publish the journal of every input and publish on '
               '/ekf_tracker/inputs (ekf_tracker.tracker; the main job records it, and '
-              '`offline BAG --source journal` reproduces /winder/odom from it)',
+              '`python -m lsvls_bringup.journal_replay BAG` reproduces /winder/odom from it)',
               read_only=True),
     ParamSpec('frame_id', 'map', 'world frame of the pose', read_only=True),
     ParamSpec('child_frame_id', 'winder_base', 'frame of the twist', read_only=True),

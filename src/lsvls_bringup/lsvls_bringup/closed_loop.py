@@ -7,7 +7,7 @@ What it runs, as the live graph wires it:
 * Cameras: one ``SimulatedWiimote`` per rig camera with the given ``SimParams``; all start
   awake, as the drivers do (``start_enabled``).
 * ``FrameSynchroniser`` fed at each frame's arrival time, ``Triangulator``, ``WinderEkf``
-  with the shipped configuration (``lsvls_bringup.offline.ekf_config``).
+  with the shipped configuration (``lsvls_bringup.core_configs.ekf_config``).
 * Odometry as ``ekf_tracker.ekf_node`` publishes it: after every applied (or replayed)
   measurement, at most ``max_publish_rate_hz``, the state predicted to the host time
   ``max(now, filter time)``; from the prediction alone when none was published for

@@ -7,9 +7,9 @@ ekf_tracker's files of ``--preset``, then each ``--params-file``, as the main jo
 ``--params-file ekf_tracker=FILE``) and compares every replayed odometry with the
 recorded /winder/odom message of the same stamp, field by field.
 
-``python -m lsvls_bringup.journal_replay BAG [--preset tuned] [--params-file FILE]
-[--tolerance 1e-9]`` prints the comparison and exits 0 when every replayed message
-matches within the tolerance, 1 when not, 2 on a bag without a journal.
+``python -m lsvls_bringup.journal_replay BAG [--preset tuned] [--rig FILE]
+[--params-file FILE] [--tolerance 1e-9]`` prints the comparison and exits 0 when every
+replayed message matches within the tolerance, 1 when not, 2 on a bag without a journal.
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ from lsvls_bringup.bag import BagContents, open_bag
 from lsvls_core.rig import Site
 
 ODOM_TOPIC = '/winder/odom'
-#: Recorded odometry the journal may lack: what was published after its last chunk
-#: (``ekf_tracker.tracker.JOURNAL_PERIOD_S``; 100 Hz for 0.1 s, with margin).
+#: Recorded odometry the journal may lack per EKF process: what it published after its last
+#: chunk reached the recorder (``ekf_tracker.tracker.JOURNAL_PERIOD_S``; 100-200 Hz for
+#: 0.1 s, with margin).
 MAX_UNJOURNALLED = 30
 
 
@@ -36,7 +37,8 @@ MAX_UNJOURNALLED = 30
 class JournalCheck:
     """How the replayed odometry compares with the recorded one.
 
-    journal_values : floats in the journal; replayed : odometry the replay published;
+    journal_values : floats in the journal; starts : EKF processes in it (start records);
+    replayed : odometry the replay published;
     recorded : /winder/odom messages in the bag; matched : replayed ones with a recorded
     message of the same stamp; unmatched : replayed ones without; max_difference : largest
     absolute difference of any field (m, rad, m/s, rad/s, covariance units) over the matched;
@@ -44,6 +46,7 @@ class JournalCheck:
     """
 
     journal_values: int
+    starts: int
     replayed: int
     recorded: int
     matched: int
@@ -53,11 +56,11 @@ class JournalCheck:
 
     def passes(self, tolerance: float) -> bool:
         """Every replayed message has its recorded twin within ``tolerance``, and at most
-        the last chunk of recorded messages is missing from the replay.
+        the last chunk of each EKF process is missing from the replay.
         """
         return (self.replayed > 0 and self.unmatched == 0
                 and self.max_difference <= tolerance
-                and self.recorded - self.matched <= MAX_UNJOURNALLED)
+                and self.recorded - self.matched <= MAX_UNJOURNALLED * max(self.starts, 1))
 
 
 def journal_data(contents: BagContents) -> np.ndarray:
@@ -72,9 +75,10 @@ def journal_data(contents: BagContents) -> np.ndarray:
 def check_journal(contents: BagContents, site: Site, values: dict) -> JournalCheck:
     """Replay the bag's journal with the ekf_tracker parameter ``values``; compare."""
     from ekf_tracker.odometry import odometry_vector, odometry_vector_from_msg
-    from ekf_tracker.tracker import replay_journal, TrackerCore
+    from ekf_tracker.tracker import journal_records, KIND_START, replay_journal, TrackerCore
 
     data = journal_data(contents)
+    starts = sum(1 for kind, _, _ in journal_records(data) if kind == KIND_START)
     start = time.process_time()
     replayed = replay_journal(lambda: TrackerCore(values, site), data)
     cpu = time.process_time() - start
@@ -96,7 +100,8 @@ def check_journal(contents: BagContents, site: Site, values: dict) -> JournalChe
         diff = min(float(np.max(np.abs(vec - twin))) for twin in twins)
         worst = max(worst, diff)
         matched += 1
-    return JournalCheck(int(data.size), len(replayed), count, matched, unmatched, worst, cpu)
+    return JournalCheck(int(data.size), starts, len(replayed), count, matched, unmatched,
+                        worst, cpu)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -123,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f'error: {args.bag}: no EKF journal (/ekf_tracker/inputs) in the bag',
               file=sys.stderr)
         return 2
-    print(f'journal: {check.journal_values} values, {check.replayed} odometry replayed '
+    print(f'journal: {check.journal_values} values from {check.starts} EKF process(es), '
+          f'{check.replayed} odometry replayed '
           f'({check.cpu_s:.2f} s CPU), {check.recorded} recorded, {check.matched} matched, '
           f'{check.unmatched} without a recorded twin; largest difference '
           f'{check.max_difference:.3g} (tolerance {args.tolerance:g})')

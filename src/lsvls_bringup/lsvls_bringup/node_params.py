@@ -18,7 +18,7 @@ PLAYER_SPECS = (
     ParamSpec('remap_prefix', '', 'prefix added to every played topic, e.g. /replay'),
     ParamSpec('exit_at_end', True, 'shut the node down when the bag is played (no loop)'),
     ParamSpec('wait_for_subscribers', 0, 'start only when every played topic has this many '
-              'subscribers (or after wait_timeout)', '-', minimum=0, maximum=1000),
+              'subscribers (or after wait_timeout_s)', '-', minimum=0, maximum=1000),
     ParamSpec('wait_timeout_s', 10.0, 'longest wait for subscribers', 's', minimum=0.0,
               aliases=('wait_timeout',)),
 )

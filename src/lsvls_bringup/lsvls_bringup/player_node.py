@@ -1,7 +1,7 @@
 """Plays a rosbag2 back into the graph with its original timing.
 
-Options (parameters): ``rate`` (time factor), ``start_offset`` (s skipped from the
-start), ``loop``, ``topics`` (selection; all by default), ``publish_clock`` (publish
+Options (parameters): ``time_scale`` (time factor), ``start_offset_s`` (s skipped from
+the start), ``loop``, ``topics`` (selection; all by default), ``publish_clock`` (publish
 /clock from the bag time, for use_sim_time consumers), ``remap_prefix`` (publish
 under a prefix, e.g. /replay, so that a live graph is not disturbed). Messages
 are published as the stored CDR bytes. A truncated bag plays up to the cut.
@@ -28,7 +28,7 @@ LATCHED_TOPIC_SUFFIXES = ('/camera_info', '/enable', '/camera_scheduler/active',
 
 
 class BagPlayer(Node):
-    """Publishes a bag's messages at their recorded times (scaled by ``rate``)."""
+    """Publishes a bag's messages at their recorded times (scaled by ``time_scale``)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('bag_player', **kwargs)

@@ -101,12 +101,17 @@ class Scenario:
     kill_in_pair_after_s: float | None = None
     realistic_base: bool = False
 
-    def sim_params(self):
-        """The ``SimParams`` of this scenario."""
+    def sim_params(self, base=None):
+        """The ``SimParams`` of this scenario: its overrides on ``base`` (the driver's camera
+        model from params/wiimote_driver.yaml, ``core_configs.sim_params``; None = the
+        ``SimParams`` defaults, which that file holds).
+        """
+        from dataclasses import replace
+
         from wiimote_driver.sim_backend import REALISTIC, SimParams
 
-        base = dict(REALISTIC) if self.realistic_base else {}
-        return SimParams(**{**base, **self.sim})
+        realism = dict(REALISTIC) if self.realistic_base else {}
+        return replace(base or SimParams(), **{**realism, **self.sim})
 
 
 def _die(camera_id: int) -> tuple:
@@ -115,12 +120,12 @@ def _die(camera_id: int) -> tuple:
     return (CameraEvent(camera_id, 'die', 0.0),)
 
 
-#: The realistic values of docs/wiimote_driver.md: every code default of ``SimParams`` (the
-#: realistic column) plus flashing ghosts and misses at 1 %.
-REALISTIC = {'ghost_prob': 0.01, 'blob_miss_prob': 0.01}
+#: The realistic scenario's overrides on top of ``sim_backend.REALISTIC`` (its
+#: ``realistic_base``): flashing ghosts and misses at 1 %.
+REALISTIC_EXTRA = {'ghost_prob': 0.01, 'blob_miss_prob': 0.01}
 #: The upper ends of the documented realistic ranges: latency 14 ms against the 10 ms the
 #: host subtracts, jitter 2.8 ms, stamp offsets 12.5 ms, drift 50 ppm.
-REALISTIC_UPPER = {**REALISTIC, 'latency_mean_s': 0.014, 'nominal_latency_s': 0.010,
+REALISTIC_UPPER = {**REALISTIC_EXTRA, 'latency_mean_s': 0.014, 'nominal_latency_s': 0.010,
                    'latency_jitter_s': 0.0028, 'clock_offset_sigma_s': 0.0125,
                    'drift_sigma_ppm': 50.0}
 
@@ -158,9 +163,10 @@ def full_suite(camera_ids: tuple[int, ...] = tuple(range(1, 17))) -> list[Scenar
                      'of only two awake', kill_in_pair_after_s=8.0)]
     out += [Scenario(f'speed_{v:.2f}', f'lap speed {v:.2f} m/s', speed_mps=v)
             for v in (0.35, 0.5, 1.0)]
-    out += [Scenario('realistic', 'every realistic default of docs/wiimote_driver.md (noise '
+    out += [Scenario('realistic', 'every realistic value of docs/wiimote_driver.md (noise '
                      'spread and size dependence, size noise, reflections, mandrel, bursts, '
-                     'late bursts) + ghosts 1 %, misses 1 %', REALISTIC, realistic_base=True),
+                     'late bursts) + ghosts 1 %, misses 1 %', REALISTIC_EXTRA,
+                     realistic_base=True),
             Scenario('realistic_upper', 'realistic + the upper ends: latency 14 ms (host '
                      'assumes 10), jitter 2.8 ms, offsets σ 12.5 ms, drift σ 50 ppm',
                      REALISTIC_UPPER, realistic_base=True)]
@@ -292,6 +298,7 @@ def _setup(mode: str | None = None) -> None:
         sync_config,
         triangulator_config,
     )
+    from lsvls_bringup.core_configs import sim_params as core_configs_sim_params
     from lsvls_core.paths import default_rig_file, params_dir
     from lsvls_core.rig import load_site
 
@@ -304,7 +311,8 @@ def _setup(mode: str | None = None) -> None:
     _WORKER.update(site=site, mode=mode, ekf=config_from_params(values, site.markers),
                    pixels=pixel_configs(values, site) if mode == 'pixels' else None,
                    sched=scheduler_config(params_dir()), rates=node_rates(params_dir()),
-                   sync=sync_config(params_dir()), tri=triangulator_config(params_dir()))
+                   sync=sync_config(params_dir()), tri=triangulator_config(params_dir()),
+                   sim=core_configs_sim_params(site, params_dir()))
 
 
 def run_scenario(scenario: Scenario, duration_s: float, seed: int = SEED) -> dict[str, Any]:
@@ -319,7 +327,8 @@ def run_scenario(scenario: Scenario, duration_s: float, seed: int = SEED) -> dic
     if scenario.speed_mps is not None:
         lap = 2.0 * math.pi * site.route.radius / scenario.speed_mps
         site = replace(site, route=replace(site.route, lap_period=lap))
-    run = run_closed_loop(site, _WORKER['ekf'], _WORKER['sched'], scenario.sim_params(),
+    run = run_closed_loop(site, _WORKER['ekf'], _WORKER['sched'],
+                          scenario.sim_params(_WORKER['sim']),
                           duration_s=duration_s, seed=seed, rates=_WORKER['rates'],
                           kill_in_pair_after_s=scenario.kill_in_pair_after_s,
                           pixels=_WORKER['pixels'], sync_cfg=_WORKER['sync'],

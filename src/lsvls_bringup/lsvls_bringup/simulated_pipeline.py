@@ -8,7 +8,7 @@
   and off as the scheduler's offline simulation (``camera_scheduler.simulation``) decides.
 * Estimator: the cores the nodes wrap -- ``FrameSynchroniser`` fed at each frame's arrival
   time, ``Triangulator``, ``WinderEkf`` -- with an EKF configuration from the preset files
-  in params/ (``lsvls_bringup.offline.ekf_config``): the shipped parameters.
+  in params/ (``lsvls_bringup.core_configs.ekf_config``): the shipped parameters.
 
 What it leaves out of the full graph: DDS, the latency of the nodes, and the route
 controller's steering (the truth is the scripted circle). It is the consistency check of

@@ -55,7 +55,7 @@ class VisualizationNode(Node):
         self.viz_pub = self.create_publisher(MarkerArray, '/lsvls/visualization', LATCHED_QOS)
         self.path_pub = self.create_publisher(Path, '/winder/path', RELIABLE_QOS)
         # read in batches before each publish (lsvls_ros.polled): the display changes at
-        # publish_rate, so the inputs cost one wake-up per publish, not one per message
+        # publish_rate_hz, so the inputs cost one wake-up per publish, not one per message
         self._reader = PolledReader(self)
         self._inputs: list = []
         self._published = False

@@ -29,8 +29,9 @@ CONTROLLER_SPECS = (
               read_only=True, aliases=('max_speed',)),
     ParamSpec('approach_speed_mps', 0.0, 'speed while driving onto the route (0 = route speed)',
               'm/s', 0.0, 20.0, read_only=True, aliases=('approach_speed',)),
-    # max_acceleration 0.25 m/s^2 and max_yaw_acceleration 0.5 rad/s^2: gentle enough for the
-    # EKF's constant-jerk model to follow the start and the steering corrections (README).
+    # max_acceleration_mps2 0.25 and max_yaw_acceleration_rad_s2 0.5: gentle enough for the
+    # EKF's constant-jerk model to follow the start and the steering corrections
+    # (docs/winder_controller.md).
     ParamSpec('max_acceleration_mps2', _L.max_acceleration, 'acceleration limit of the command',
               'm/s^2', 0.01, 100.0, read_only=True, aliases=('max_acceleration',)),
     ParamSpec('max_yaw_rate_rad_s', _L.max_yaw_rate, 'yaw-rate limit of the command', 'rad/s',
@@ -72,7 +73,7 @@ WINDER_SIM_SPECS = (
     ParamSpec('rate_hz', 200.0, 'integration and ground-truth publishing rate', 'Hz',
               100.0, 2000.0, read_only=True, aliases=('rate',)),
     ParamSpec('publish_clock', False, 'publish /clock and run on simulated time '
-              '(fixed steps of 1/rate, paced by time_scale)', read_only=True),
+              '(fixed steps of 1/rate_hz, paced by time_scale)', read_only=True),
     ParamSpec('time_scale', 1.0, 'real-time factor with publish_clock (2.0 = twice as fast '
               'as the wall clock)', '-', 0.01, 100.0, read_only=True),
     ParamSpec('adaptive_time_scale', False, 'with publish_clock: slow the simulated time '
@@ -109,12 +110,12 @@ WINDER_SIM_SPECS = (
               'leaves)', 's', 0.005, 1.0, read_only=True),
     ParamSpec('reject_speed_above_m_s', _BOUNDS.max_abs_speed_m_s, 'a command with '
               '|linear.x| above this is rejected as implausible (below it the plant '
-              'saturates to max_speed)', 'm/s', 0.01, 1000.0, read_only=True),
+              'saturates to max_speed_mps)', 'm/s', 0.01, 1000.0, read_only=True),
     ParamSpec('reject_yaw_rate_above_rad_s', _BOUNDS.max_abs_yaw_rate_rad_s, 'a command '
               'with |angular.z| above this is rejected as implausible', 'rad/s', 0.01, 1000.0,
               read_only=True),
-    ParamSpec('start_on_route', True, 'start on the route at initial_azimuth, heading along '
-              'it; false = at initial_x, initial_y, initial_yaw', read_only=True),
+    ParamSpec('start_on_route', True, 'start on the route at initial_azimuth_rad, heading '
+              'along it; false = at initial_x_m, initial_y_m, initial_yaw_rad', read_only=True),
     ParamSpec('initial_azimuth_rad', 0.0, 'start azimuth about the route centre', 'rad',
               -10.0, 10.0, read_only=True, aliases=('initial_azimuth',)),
     ParamSpec('initial_x_m', 0.0, 'start x of P (start_on_route false)', 'm', -1000.0, 1000.0,
