@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from lsvls_core.params import load_node_parameters, ParamSpec, section_keys
+from lsvls_core.params import load_node_parameters, ParamSpec, read_sections, section_keys
 from lsvls_core.rig import Site
 
 #: Node module -> its ROS-free parameter table (``module:attribute``).
@@ -127,9 +127,11 @@ class NodeSpec:
         return section_keys(self.name, self.namespace)
 
     @property
-    def specs(self) -> tuple[ParamSpec, ...]:
-        """The node's parameter table (``PARAMETER_TABLES``; ROS-free)."""
-        return parameter_table(self.module)
+    def specs(self) -> tuple[ParamSpec, ...] | None:
+        """The node's parameter table (``PARAMETER_TABLES``; ROS-free); None for a node of
+        another project, whose parameters are passed on unchecked.
+        """
+        return parameter_table(self.module) if self.module in PARAMETER_TABLES else None
 
     def resolve_parameters(self, params_dir: Path, extra_params_files: tuple[str, ...] = ()
                            ) -> dict[str, Any]:
@@ -141,6 +143,9 @@ class NodeSpec:
         """
         files = [params_dir / name for name in self.params_files]
         files += [Path(p) for p in extra_params_files]
+        if self.specs is None:
+            merged = read_sections(files, self.section_keys())
+            return {**merged, **self.parameters}
         return load_node_parameters(self.specs, files, self.name, self.namespace,
                                     self.parameters)
 

@@ -150,12 +150,15 @@ def alias_map(specs: Sequence[ParamSpec]) -> dict[str, str]:
 
 
 def canonical_names(given: Mapping[str, Any], specs: Sequence[ParamSpec], owner: str, *,
-                    ignore: Iterable[str] = ROS_BUILTIN_PARAMETERS) -> dict[str, Any]:
+                    ignore: Iterable[str] = ROS_BUILTIN_PARAMETERS,
+                    prefer_former: bool = False) -> dict[str, Any]:
     """``given`` with former names replaced by current ones.
 
     A former name warns (``DeprecatedParameterWarning`` naming the new one); a name the
     table does not know raises ``ParameterError``; names in ``ignore`` are dropped. A value
-    given under both names is an error.
+    given under both names is an error, or with ``prefer_former`` (a node, whose overrides
+    merge the shipped file, which uses the current names, with the user's) the former
+    name's value is used, with a warning.
     """
     known = {s.name for s in specs}
     old = alias_map(specs)
@@ -166,14 +169,15 @@ def canonical_names(given: Mapping[str, Any], specs: Sequence[ParamSpec], owner:
             continue
         if name in old:
             new = old[name]
-            if new in given:
+            if new in given and not prefer_former:
                 raise ParameterError(f'{owner}: parameter {name!r} is the former name of '
                                      f'{new!r}; give only {new!r}')
             warnings.warn(f'{owner}: parameter {name!r} is deprecated, use {new!r}',
                           DeprecatedParameterWarning, stacklevel=3)
             out[new] = value
         elif name in known:
-            out[name] = value
+            if not (prefer_former and any(o in given for o, n in old.items() if n == name)):
+                out[name] = value
         else:
             close = sorted(n for n in known if n.split('_')[0] == name.split('_')[0])
             hint = f' (similar: {", ".join(close)})' if close else ''

@@ -11,7 +11,7 @@ node's log.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Iterable, Sequence
 import warnings
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
@@ -27,6 +27,7 @@ from lsvls_core.params import (
     DeprecatedParameterWarning,
     ParameterError,
     ParamSpec,
+    ROS_BUILTIN_PARAMETERS,
 )
 
 __all__ = ['declare_parameters', 'descriptor', 'ParameterError', 'ParamSpec']
@@ -63,12 +64,17 @@ def _given(node: Node) -> dict[str, Any]:
             if not name.startswith('qos_overrides.')}
 
 
-def declare_parameters(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
-    """Declare every spec on ``node`` and return {name: validated value}."""
+def declare_parameters(node: Node, specs: Sequence[ParamSpec],
+                       ignore: Iterable[str] = ()) -> dict[str, Any]:
+    """Declare every spec on ``node`` and return {name: validated value}. ``ignore``: names
+    given to the process that belong to other nodes in it (a host and its child nodes see
+    each other's ``-p`` values).
+    """
     owner = f'node {node.get_name()!r}'
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always', DeprecatedParameterWarning)
-        given = canonical_names(_given(node), specs, owner)
+        given = canonical_names(_given(node), specs, owner,
+                                ignore={*ROS_BUILTIN_PARAMETERS, *ignore}, prefer_former=True)
     for warning in caught:
         node.get_logger().warning(str(warning.message))
     values: dict[str, Any] = {}

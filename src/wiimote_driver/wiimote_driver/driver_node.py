@@ -61,7 +61,7 @@ class WiimoteDriverNode(Node):
     def __init__(self, *, namespace: str | None = None,
                  parameter_overrides: list[Parameter] | None = None,
                  own_poll_timer: bool = True, shared_truth: TruthBuffer | None = None,
-                 **kwargs) -> None:
+                 foreign_parameters: tuple[str, ...] = (), **kwargs) -> None:
         """Create the driver; ``own_poll_timer=False`` when a host calls ``poll`` instead.
 
         ``shared_truth``: with ``truth_source`` topic, use this buffer (filled by another
@@ -72,7 +72,7 @@ class WiimoteDriverNode(Node):
         """
         super().__init__(NODE_NAME, namespace=namespace,
                          parameter_overrides=parameter_overrides, **kwargs)
-        p = declare_parameters(self, DRIVER_SPECS)
+        p = declare_parameters(self, DRIVER_SPECS, ignore=foreign_parameters)
         self.p = p
         self.site = load_rig_parameter(p['rig_file'])
         try:

@@ -24,9 +24,12 @@ from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 from wiimote_driver.driver_node import WiimoteDriverNode
-from wiimote_driver.params import MULTI_DRIVER_SPECS
+from wiimote_driver.params import DRIVER_SPECS, MULTI_DRIVER_SPECS
 
 HOST_NAME = 'wiimote_drivers'
+#: Parameter names of the drivers only and of the host only (both see every -p value).
+_ONLY_DRIVER = tuple({s.name for s in DRIVER_SPECS} - {s.name for s in MULTI_DRIVER_SPECS})
+_ONLY_HOST = tuple({s.name for s in MULTI_DRIVER_SPECS} - {s.name for s in DRIVER_SPECS})
 
 
 
@@ -35,7 +38,8 @@ class MultiDriverHost(Node):
 
     def __init__(self) -> None:
         super().__init__(HOST_NAME)
-        p = declare_parameters(self, MULTI_DRIVER_SPECS)
+        # the drivers' parameters (-p, /**) reach this host too, and its own reach them
+        p = declare_parameters(self, MULTI_DRIVER_SPECS, ignore=_ONLY_DRIVER)
         site = load_rig_parameter(p['rig_file'])
         ids = [int(i) for i in p['camera_ids'] if int(i) != 0] or list(site.camera_ids)
         unknown = [i for i in ids if i not in site.camera_ids]
@@ -52,7 +56,8 @@ class MultiDriverHost(Node):
                     parameter_overrides=[Parameter('camera_id', Parameter.Type.INTEGER, cid),
                                          Parameter('rig_file', Parameter.Type.STRING,
                                                    p['rig_file'])],
-                    own_poll_timer=False, shared_truth=shared)
+                    own_poll_timer=False, shared_truth=shared,
+                    foreign_parameters=_ONLY_HOST)
                 self.drivers.append(node)
         except Exception:
             self.destroy_node()
