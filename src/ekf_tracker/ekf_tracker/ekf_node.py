@@ -15,14 +15,15 @@ from __future__ import annotations
 
 from array import array
 import math
+import os
 import sys
 
 from geometry_msgs.msg import PolygonStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ekf_tracker.conversions import (
     markers_from_cloud,
@@ -42,8 +43,10 @@ from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 
 NODE_NAME = 'ekf_tracker'
-#: The journal's QoS: reliable, and deep enough for 10 s of chunks at 10 Hz.
-JOURNAL_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+#: The journal's QoS: reliable and transient-local with the last 10 s of chunks (10 Hz, a
+#: few kB each), so a recorder that discovers the topic late still gets its beginning.
+JOURNAL_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 _WARN_OUTCOMES = ('invalid', 'late', 'reset_gap', 'reset_jump', 'reset_time_backwards')
 
@@ -79,6 +82,9 @@ class EkfNode(Node):
                                                   JOURNAL_QOS)
                             if p['record_inputs'] else None)
         self._journal_flushed = -math.inf
+        # chunk label '<session>:<seq>': a late joiner's copies of the history are told apart
+        self._journal_session = f'{os.getpid():x}-{os.urandom(4).hex()}'
+        self._journal_seq = 0
         self.pred_pub = (self.create_publisher(PoseWithCovarianceStamped, '/winder/pose_predicted',
                                                RELIABLE_QOS) if p['lookahead_s'] > 0 else None)
         if self._mode == 'markers':
@@ -213,8 +219,12 @@ class EkfNode(Node):
         records = self.core.take_journal()
         if records:
             msg = Float64MultiArray()
+            msg.layout.dim = [MultiArrayDimension(
+                label=f'{self._journal_session}:{self._journal_seq}', size=len(records),
+                stride=len(records))]
             msg.data = array('d', records)
             self.journal_pub.publish(msg)
+            self._journal_seq += 1
 
     def _on_diagnostics(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9

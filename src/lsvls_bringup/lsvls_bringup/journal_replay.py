@@ -64,11 +64,21 @@ class JournalCheck:
 
 
 def journal_data(contents: BagContents) -> np.ndarray:
-    """The journal of the bag: every /ekf_tracker/inputs chunk, in recording order."""
+    """The journal of the bag: every /ekf_tracker/inputs chunk, in recording order, each
+    once (a recorder that joined late or restarted also gets the publisher's history of
+    chunks: each chunk's label ``<session>:<seq>`` tells the copies apart).
+    """
     from ekf_tracker.tracker import JOURNAL_TOPIC
 
-    chunks = [np.asarray(msg.decode().data, dtype=float)
-              for msg in contents.by_topic(JOURNAL_TOPIC)]
+    seen: set[str] = set()
+    chunks = []
+    for msg in contents.by_topic(JOURNAL_TOPIC):
+        decoded = msg.decode()
+        label = decoded.layout.dim[0].label if decoded.layout.dim else ''
+        if label and label in seen:
+            continue
+        seen.add(label)
+        chunks.append(np.asarray(decoded.data, dtype=float))
     return np.concatenate(chunks) if chunks else np.zeros(0)
 
 
