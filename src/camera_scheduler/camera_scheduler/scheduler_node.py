@@ -27,7 +27,7 @@ from camera_scheduler.conversions import active_message, estimate_from_odometry
 from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.params import SCHEDULER_SPECS
 from camera_scheduler.sector import derive_sector_table
-from lsvls_ros.conversions import polygon_to_blobs
+from lsvls_ros.cdr import CdrError, decode_polygon_stamped
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.polled import PolledReader
@@ -40,6 +40,8 @@ NODE_NAME = 'camera_scheduler'
 #: Frames kept per camera between two decision ticks (100 Hz frames, 50 Hz ticks: 2; the
 #: rest covers a stall of the process of up to 0.5 s; older frames are dropped).
 BLOB_QUEUE_DEPTH = 50
+#: Frames with more points than this are not decoded (the core refuses more than 4 blobs).
+MAX_DECODED_POINTS = 64
 
 _CONFIG_KEYS = [f for f in SchedulerConfig.__dataclass_fields__]
 
@@ -79,7 +81,8 @@ class CameraSchedulerNode(Node):
         blob_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=BLOB_QUEUE_DEPTH,
                               reliability=ReliabilityPolicy.BEST_EFFORT)
         self._blob_subs = [(cam.camera_id, self._reader.subscribe(
-            PolygonStamped, f'/{cam.name}/blobs', blob_qos)) for cam in self.site.cameras]
+            PolygonStamped, f'/{cam.name}/blobs', blob_qos, raw=True))
+            for cam in self.site.cameras]
         self._names = {cam.name: cam.camera_id for cam in self.site.cameras}
         self._diag_sub = (self._reader.subscribe(DiagnosticArray, '/diagnostics',
                                                  QoSProfile(depth=100))
@@ -159,7 +162,11 @@ class CameraSchedulerNode(Node):
         received.sort(key=lambda f: f[0])
         frames = []
         for _, cid, got in received:
-            stamp, _, blobs = polygon_to_blobs(got.msg)
+            try:   # serialized (lsvls_ros.cdr): a flood of big messages costs its bytes only
+                stamp, _, blobs = decode_polygon_stamped(got.msg, MAX_DECODED_POINTS)
+            except CdrError:
+                self.diag.count('frames_malformed')
+                continue
             frames.append((cid, stamp, blobs, now - got.age_s))
         rejected = self.core.stats.rejected_inputs
         self.core.on_frames(frames)

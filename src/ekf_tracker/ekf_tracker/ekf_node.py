@@ -35,7 +35,8 @@ from ekf_tracker.conversions import (
 from ekf_tracker.params import EKF_SPECS
 from ekf_tracker.pixel_front import REFUSALS
 from ekf_tracker.tracker import JOURNAL_PERIOD_S, JOURNAL_TOPIC, TrackerCore
-from lsvls_ros.conversions import camera_id_from_frame, polygon_to_blobs
+from lsvls_ros.cdr import CdrError, decode_polygon_stamped
+from lsvls_ros.conversions import camera_id_from_frame
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import RELIABLE_QOS, SENSOR_QOS
@@ -43,6 +44,8 @@ from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 
 NODE_NAME = 'ekf_tracker'
+#: Camera frames with more points than this are not decoded (pixels mode; at most 4 blobs).
+MAX_DECODED_POINTS = 64
 #: The journal's QoS: reliable and transient-local with the last 10 s of chunks (10 Hz, a
 #: few kB each), so a recorder that discovers the topic late still gets its beginning.
 JOURNAL_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -94,7 +97,8 @@ class EkfNode(Node):
             for cam in site.cameras:
                 self.create_subscription(
                     PolygonStamped, f'/{cam.name}/blobs',
-                    lambda msg, cid=cam.camera_id: self._on_blobs(cid, msg), SENSOR_QOS)
+                    lambda raw, cid=cam.camera_id: self._on_blobs(cid, raw), SENSOR_QOS,
+                    raw=True)
         else:
             self.create_subscription(PoseWithCovarianceStamped, '/winder/pose_measured',
                                      self._on_pose, RELIABLE_QOS)
@@ -124,12 +128,18 @@ class EkfNode(Node):
         self.diag.lag(now - t)
         self._handle(self.core.markers(now, t, markers, covs), t)
 
-    def _on_blobs(self, cid: int, msg: PolygonStamped) -> None:
-        """One camera frame (pixels mode): checked, stamp-corrected, fused on its own."""
-        if camera_id_from_frame(msg.header.frame_id) != cid:
-            self._reject('wrong_frame', f'camera {cid} frame in {msg.header.frame_id!r}')
+    def _on_blobs(self, cid: int, raw: bytes) -> None:
+        """One serialized camera frame (pixels mode, ``lsvls_ros.cdr``): checked,
+        stamp-corrected, fused on its own.
+        """
+        try:
+            stamp, frame_id, blobs = decode_polygon_stamped(raw, MAX_DECODED_POINTS)
+        except CdrError as exc:
+            self._reject('malformed', f'camera {cid} frame: {exc}')
             return
-        stamp, _, blobs = polygon_to_blobs(msg)
+        if camera_id_from_frame(frame_id) != cid:
+            self._reject('wrong_frame', f'camera {cid} frame in {frame_id!r}')
+            return
         now = self._now()
         self.diag.lag(now - stamp)
         t, outcome = self.core.blobs(now, cid, stamp, blobs)

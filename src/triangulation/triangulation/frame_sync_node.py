@@ -14,12 +14,14 @@ import sys
 import time
 
 from geometry_msgs.msg import PolygonStamped
+import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool
 
 from lsvls_core.params import config_from_values
-from lsvls_ros.conversions import camera_id_from_frame, polygon_to_blobs, stamp_to_seconds
+from lsvls_ros.cdr import CdrError, decode_polygon_stamped
+from lsvls_ros.conversions import camera_id_from_frame
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
@@ -31,6 +33,10 @@ from triangulation.sync import FrameSynchroniser, SyncConfig
 
 NODE_NAME = 'frame_sync'
 
+
+#: More points than this in a frame: not decoded (a camera has at most 4 blobs; the core
+#: counts 5..this as too_many_blobs).
+MAX_DECODED_POINTS = 64
 
 #: counters that mean input was dropped (warned about, throttled)
 DROP_KEYS = ('unknown_camera', 'bad_stamp', 'future_stamp', 'stale_stamp',
@@ -70,7 +76,7 @@ class FrameSyncNode(Node):
             cid = cam.camera_id
             self._blob_subs[cid] = self.create_subscription(
                 PolygonStamped, f'/{cam.name}/blobs',
-                lambda msg, cid=cid: self.on_blobs(cid, msg), SENSOR_QOS)
+                lambda raw, cid=cid: self.on_blobs(cid, raw), SENSOR_QOS, raw=True)
             self._subs.append(self._blob_subs[cid])
             self._subs.append(self.create_subscription(
                 Bool, f'/{cam.name}/enable',
@@ -83,9 +89,9 @@ class FrameSyncNode(Node):
         self.get_logger().info(f'synchronising {len(self.site.cameras)} cameras of '
                                f'{self.site.source} (compensate={p["compensate"]})')
 
-    def on_blobs(self, cid: int, msg: PolygonStamped) -> None:
-        """One camera frame: push it with every frame still queued for the awake cameras,
-        in stamp order, and publish the completed sets.
+    def on_blobs(self, cid: int, raw: bytes) -> None:
+        """One camera frame (serialized, ``lsvls_ros.cdr``): push it with every frame still
+        queued for the awake cameras, in stamp order, and publish the completed sets.
 
         A process that fell behind finds many frames of each camera queued, and the
         executor hands over one subscription's queue at a time: pushed in that order, one
@@ -95,20 +101,20 @@ class FrameSyncNode(Node):
         """
         if 'set' not in self._first:
             self._first.setdefault('frame', time.monotonic() - self._started_wall)
-        frames = [(stamp_to_seconds(msg.header.stamp), cid, msg)]
+        frames = [self._decode(cid, raw)]
         for other in self.sync.awake | {cid}:
             sub = self._blob_subs.get(other)
             if sub is None:
                 continue
             with sub.handle:
-                while (got := sub.handle.take_message(PolygonStamped, False)) is not None:
-                    frames.append((stamp_to_seconds(got[0].header.stamp), other, got[0]))
+                while (got := sub.handle.take_message(PolygonStamped, True)) is not None:
+                    frames.append(self._decode(other, got[0]))
         if len(frames) > 1:
             self.sync.counters['backlog_frames'] += len(frames) - 1
             frames.sort(key=lambda f: f[0])
         sets = []
-        for _, fcid, fmsg in frames:
-            sets += self._push(fcid, fmsg)
+        for stamp, fcid, frame_id, blobs in frames:
+            sets += self._push(fcid, stamp, frame_id, blobs)
         # load shedding: a backlog's older sets would keep the triangulator and the EKF
         # behind; every frame still updated the clock models above
         shed = len(sets) - self.max_sets_per_wakeup
@@ -120,13 +126,26 @@ class FrameSyncNode(Node):
             if 'set' not in self._first:
                 self._log_start_up()
 
-    def _push(self, cid: int, msg: PolygonStamped) -> list:
+    @staticmethod
+    def _decode(cid: int, raw: bytes) -> tuple[float, int, str | None, np.ndarray | None]:
+        """(stamp s, camera id, frame_id, blobs) of a serialized frame; frame_id None when it
+        is not a well-formed PolygonStamped (sorted last, counted by ``_push``).
+        """
+        try:
+            stamp, frame_id, blobs = decode_polygon_stamped(raw, MAX_DECODED_POINTS)
+        except CdrError:
+            return math.inf, cid, None, None
+        return stamp, cid, frame_id, blobs
+
+    def _push(self, cid: int, stamp: float, frame_id: str | None,
+              blobs: np.ndarray | None) -> list:
         """Check one frame's frame_id and push it; the sets it completed."""
         sets = []
-        stamp, frame_id, blobs = polygon_to_blobs(msg)
-        frame_cid = camera_id_from_frame(frame_id)
         counters = self.sync.counters
-        if frame_cid is None:
+        frame_cid = camera_id_from_frame(frame_id) if frame_id is not None else None
+        if frame_id is None:
+            counters['malformed_frame'] += 1
+        elif frame_cid is None:
             counters['unknown_camera_id'] += 1
         elif frame_cid not in self.sync.camera_ids:
             counters['camera_not_in_rig'] += 1
