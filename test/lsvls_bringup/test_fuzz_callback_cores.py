@@ -104,3 +104,45 @@ def test_ekf_survives_any_measurement(site, junk):
         assert isinstance(outcome, str)
         if ekf.initialised:
             assert np.isfinite(ekf.state).all() and np.isfinite(ekf.covariance).all()
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(['markers', 'pose', 'odometry']), STAMPS, STAMPS,
+                          MARKER_ARRAYS, COV_ARRAYS), max_size=12))
+def test_tracker_core_survives_any_input_and_publishes_only_finite_odometry(site, junk):
+    """The ekf_tracker node's core (``ekf_tracker.tracker``): any input, any publish time."""
+    from ekf_tracker.tracker import TrackerCore
+    from lsvls_bringup.core_configs import ekf_parameters
+
+    core = TrackerCore(ekf_parameters('tuned'), site, journal=True)
+    for kind, now, t, z, cov in junk:
+        if kind == 'markers':
+            assert isinstance(core.markers(now, t, z, cov), str)
+        elif kind == 'pose':
+            assert isinstance(core.pose(now, t, z, cov), str)
+        else:
+            out = core.odometry(now)
+            if out is not None:
+                assert np.isfinite(out.mean).all() and np.isfinite(out.covariance).all()
+                assert math.isfinite(out.t_s)
+    assert isinstance(core.take_journal(), list)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(STAMPS, FLOATS, FLOATS, FLOATS, FLOATS, FLOATS, FLOATS, STAMPS,
+                          st.booleans()), max_size=12), st.floats(0.0, 100.0))
+def test_controller_core_survives_any_odometry_and_commands_only_finite_values(site, junk,
+                                                                            start):
+    """The winder_controller node's core: any odometry values and arrival times."""
+    from winder_controller.controller_core import WinderControllerCore
+
+    core = WinderControllerCore(site.route)
+    now = start
+    for stamp, x, y, yaw, v, w, var, arrival, tick in junk:
+        assert isinstance(core.on_odometry(stamp, x, y, yaw, v, w, var, arrival), bool)
+        if tick:
+            now += 0.02
+            out = core.tick(now)
+            values = out.signal_array()
+            assert all(math.isfinite(value) for value in values), values
+            assert math.isfinite(out.control.v) and math.isfinite(out.control.w)
