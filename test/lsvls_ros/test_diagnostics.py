@@ -57,3 +57,42 @@ def test_receipt_clock_scales_the_age_by_the_clock_rate(monkeypatch):
     wall[0] += 1.0
     clock.tick(50.25)                                           # paused clock
     assert clock.receipt(50.25, 0.2) == pytest.approx(50.25)
+
+
+def test_drops_are_reported_per_topic_with_its_publishers():
+    from geometry_msgs.msg import PolygonStamped
+
+    from lsvls_ros.diagnostics import TopicDrops
+    from lsvls_ros.qos import SENSOR_QOS
+
+    with private_node('drop_probe') as (node, _):
+        node.create_publisher(PolygonStamped, '/camera_05/blobs', SENSOR_QOS)
+        diag = DiagnosticsReporter(node, 'probe', period_s=3600.0)
+        drops = TopicDrops(node, diag)
+        assert drops.report() == []
+        drops.add('camera_05', '/camera_05/blobs', 3)
+        drops.add('camera_05', '/camera_05/blobs')
+        drops.add('camera_07', '/camera_07/blobs', 0)         # nothing dropped: not reported
+        lines = drops.report()
+        assert lines == ['/camera_05/blobs: 4 (publishers /drop_probe)']
+        values = _values(diag.status())
+        assert values['camera_05_dropped'] == '4'
+        assert values['camera_05_publishers'] == '/drop_probe'
+        assert 'camera_07_dropped' not in values
+        assert drops.report() == []                            # nothing new
+        drops.add('camera_05', '/camera_05/blobs', 2)
+        assert drops.report() == ['/camera_05/blobs: 2 (publishers /drop_probe)']
+        assert drops.total('camera_05') == 6
+
+
+def test_the_scheduler_core_counts_refused_frames_per_camera(site):
+    import numpy as np
+
+    from camera_scheduler.core import CameraScheduler, SchedulerConfig
+
+    core = CameraScheduler(site, SchedulerConfig(), start_time=0.0)
+    good = np.array([[500.0, 400.0, 3.0]])
+    core.on_frames([(3, 0.01, good, None), (3, 0.02, np.full((1, 3), np.nan), None),
+                    (4, 0.02, np.zeros((50, 3)), None), (4, 0.03, good * [5.0, 1, 1], None)])
+    assert core.stats.rejected_frames_by_camera == {3: 1, 4: 2}
+    assert core.stats.rejected_inputs == 3

@@ -78,6 +78,7 @@ Shared rules, in order, at every ``step``:
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 import enum
@@ -252,6 +253,8 @@ class SchedulerStats:
     good_frames: int = 0
     bad_frames: int = 0
     rejected_inputs: int = 0
+    #: camera id -> frames of that camera refused by ``on_frame(s)``
+    rejected_frames_by_camera: Counter = field(default_factory=Counter)
     coverage_steps: int = 0
     undercovered_steps: int = 0
     searches: int = 0                    # search episodes (start and every loss)
@@ -363,11 +366,13 @@ class CameraScheduler:
                 or (blobs.size and (blobs.size % 3 or blobs.size > 3 * WIIMOTE_MAX_BLOBS
                                     or not np.all(np.isfinite(blobs))))):
             self.stats.rejected_inputs += 1
+            self.stats.rejected_frames_by_camera[camera_id] += 1
             return None
         blobs = blobs.reshape(-1, 3) if blobs.size else np.zeros((0, 3))
         if blobs.size and not np.all((blobs[:, :2] >= 0.0)
                                      & (blobs[:, :2] <= self._image_px[camera_id])):
             self.stats.rejected_inputs += 1
+            self.stats.rejected_frames_by_camera[camera_id] += 1
             return None
         return camera_id, float(t), blobs, float(arrival)
 

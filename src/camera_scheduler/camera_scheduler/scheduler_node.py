@@ -28,7 +28,7 @@ from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.params import SCHEDULER_SPECS
 from camera_scheduler.sector import derive_sector_table
 from lsvls_ros.cdr import CdrError, decode_polygon_stamped
-from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, TopicDrops, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.polled import PolledReader
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS
@@ -84,10 +84,13 @@ class CameraSchedulerNode(Node):
             PolygonStamped, f'/{cam.name}/blobs', blob_qos, raw=True))
             for cam in self.site.cameras]
         self._names = {cam.name: cam.camera_id for cam in self.site.cameras}
+        self._blob_topics = {cam.camera_id: f'/{cam.name}/blobs' for cam in self.site.cameras}
         self._diag_sub = (self._reader.subscribe(DiagnosticArray, '/diagnostics',
                                                  QoSProfile(depth=100))
                           if p['use_driver_wake_up_time'] else None)
         self.diag = DiagnosticsReporter(self, 'scheduler')
+        #: frames refused per camera topic, reported with the topic's publishers
+        self._topic_drops = TopicDrops(self, self.diag)
         self._warnings = ThrottledWarnings(self)
         self._published: dict[int, bool] = {}
         self._switches = 0
@@ -166,10 +169,17 @@ class CameraSchedulerNode(Node):
                 stamp, _, blobs = decode_polygon_stamped(got.msg, MAX_DECODED_POINTS)
             except CdrError:
                 self.diag.count('frames_malformed')
+                self._topic_drops.add(f'camera_{cid:02d}', self._blob_topics[cid])
                 continue
             frames.append((cid, stamp, blobs, now - got.age_s))
         rejected = self.core.stats.rejected_inputs
+        by_camera = self.core.stats.rejected_frames_by_camera
+        before = dict(by_camera) if frames else {}
         self.core.on_frames(frames)
+        for cid, total in (by_camera.items() if frames else ()):
+            if cid in self._blob_topics and total != before.get(cid, 0):
+                self._topic_drops.add(f'camera_{cid:02d}', self._blob_topics[cid],
+                                      total - before.get(cid, 0))
         if self.core.stats.rejected_inputs != rejected:
             self.diag.count('frames_rejected', self.core.stats.rejected_inputs - rejected)
             self._warnings.warn('blobs', 'camera blobs: non-finite frame dropped')
@@ -239,6 +249,9 @@ class CameraSchedulerNode(Node):
             d.set_status(WARN, f'lost: searching with {len(awake)} cameras')
         else:
             d.set_status(OK, f'{len(awake)} awake')
+        dropped = self._topic_drops.report()
+        if dropped and d.level == OK:
+            d.set_status(WARN, 'camera frames refused in the last period: ' + '; '.join(dropped))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -135,3 +135,48 @@ class ThrottledWarnings:
             return False
         self._node.get_logger().warning(text() if callable(text) else text)
         return True
+
+
+class TopicDrops:
+    """Inputs dropped per topic, reported on /diagnostics with the nodes publishing there.
+
+    rclpy's message info does not name the sender of a message, so for each topic with new
+    drops in a period the reporter asks the graph who publishes on it
+    (``get_publishers_info_by_topic``, once per topic and period) and sets
+    ``<key>_dropped`` (all reasons, since the start) and ``<key>_publishers`` on the
+    component's diagnostics. ``report`` returns one line per such topic for the status
+    message.
+    """
+
+    def __init__(self, node: Node, diag: DiagnosticsReporter) -> None:
+        self._node = node
+        self._diag = diag
+        self._total: Counter[str] = Counter()
+        self._reported: Counter[str] = Counter()
+        self._topics: dict[str, str] = {}
+
+    def add(self, key: str, topic: str, count: int = 1) -> None:
+        """``count`` inputs of ``topic`` dropped; ``key`` names it in the diagnostics."""
+        if count > 0:
+            self._total[key] += count
+            self._topics[key] = topic
+
+    def total(self, key: str) -> int:
+        """Inputs dropped on ``key``'s topic since the start."""
+        return self._total[key]
+
+    def report(self) -> list[str]:
+        """Set the values of the topics with drops since the last call; their lines."""
+        lines = []
+        for key, total in sorted(self._total.items()):
+            fresh = total - self._reported[key]
+            if not fresh:
+                continue
+            self._reported[key] = total
+            topic = self._topics[key]
+            names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                            for i in self._node.get_publishers_info_by_topic(topic)})
+            self._diag.set_value(f'{key}_dropped', total)
+            self._diag.set_value(f'{key}_publishers', ', '.join(names))
+            lines.append(f'{topic}: {fresh} (publishers {", ".join(names) or "none"})')
+        return lines

@@ -8,7 +8,6 @@ for every camera of the rig, publishes one ``/ir_frames`` PointCloud2 per set
 
 from __future__ import annotations
 
-from collections import Counter
 import math
 import sys
 import time
@@ -22,7 +21,7 @@ from std_msgs.msg import Bool
 from lsvls_core.params import config_from_values
 from lsvls_ros.cdr import CdrError, decode_polygon_stamped
 from lsvls_ros.conversions import camera_id_from_frame
-from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, TopicDrops, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from lsvls_ros.runner import run_node
@@ -65,9 +64,8 @@ class FrameSyncNode(Node):
         self.diag.counters = self.sync.counters
         self._dropped = 0
         self._dropped_reported = 0
-        #: camera id -> inputs of its topic dropped (all reasons), and as last reported
-        self._drops_by_camera: Counter[int] = Counter()
-        self._drops_reported: Counter[int] = Counter()
+        #: inputs dropped per camera topic, reported with the topic's publishers
+        self._topic_drops = TopicDrops(self, self.diag)
         self.pub = self.create_publisher(PointCloud2, '/ir_frames', RELIABLE_QOS)
         self._subs = []
         #: camera id -> its blobs subscription (drained by ``on_blobs``)
@@ -159,7 +157,8 @@ class FrameSyncNode(Node):
             sets = self.sync.push(cid, stamp, blobs, receive_time=now)
         dropped = sum(counters[k] for k in DROP_KEYS)
         if dropped != self._dropped:
-            self._drops_by_camera[cid] += dropped - self._dropped
+            self._topic_drops.add(f'camera_{cid:02d}', self._blob_subs[cid].topic_name,
+                                  dropped - self._dropped)
             self._dropped = dropped
             self._warnings.warn('drop', lambda: 'dropped camera input: ' + ', '.join(
                 f'{k}={counters[k]}' for k in DROP_KEYS if counters[k]), self.warn_throttle)
@@ -188,20 +187,7 @@ class FrameSyncNode(Node):
                 d.set_value(f'camera_{cid:02d}_jitter_ms', clock.jitter_var ** 0.5 * 1e3)
         fresh = self._dropped - self._dropped_reported
         self._dropped_reported = self._dropped
-        by_topic = []
-        for cid, total in sorted(self._drops_by_camera.items()):
-            new_drops = total - self._drops_reported[cid]
-            if not new_drops:
-                continue
-            self._drops_reported[cid] = total
-            # who publishes there (rclpy's message info does not name the sender); asked
-            # only for a topic with fresh drops, once a period
-            topic = self._blob_subs[cid].topic_name
-            names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                            for i in self.get_publishers_info_by_topic(topic)})
-            d.set_value(f'camera_{cid:02d}_dropped', total)
-            d.set_value(f'camera_{cid:02d}_publishers', ', '.join(names))
-            by_topic.append(f'{topic}: {new_drops} (publishers {", ".join(names) or "none"})')
+        by_topic = self._topic_drops.report()
         if fresh:
             d.set_status(WARN, f'{fresh} inputs dropped in the last period; '
                          + '; '.join(by_topic))
