@@ -83,9 +83,9 @@ camera_scheduler:
     # position sigma above which the track is lost [m], range [0.001, 100.0]
     lost_sigma_m: 0.5
     # unmodelled linear acceleration (1 sigma) [m/s^2], range [0.0, 100.0]
-    accel_sigma: 0.2
+    accel_sigma_mps2: 0.2
     # unmodelled angular acceleration [rad/s^2], range [0.0, 100.0]
-    yaw_accel_sigma: 0.2
+    yaw_accel_sigma_rad_s2: 0.2
     # image border for deriving the theta-sector table [px], range [0.0, 300.0] (read-only)
     sector_margin_px: 10.0
     # sector policy: a working camera stays this far past its sector [deg], range [0.0, 45.0]

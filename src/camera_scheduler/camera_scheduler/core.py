@@ -178,8 +178,8 @@ class SchedulerConfig:
     blob_gate_px: float = 30.0
     odom_timeout_s: float = 0.5
     lost_sigma_m: float = 0.5
-    accel_sigma: float = 0.2
-    yaw_accel_sigma: float = 0.2
+    accel_sigma_mps2: float = 0.2
+    yaw_accel_sigma_rad_s2: float = 0.2
     sector_margin_px: float = 10.0
     sector_hysteresis_deg: float = 1.0
     max_search_cameras: int = 4
@@ -200,7 +200,7 @@ class SchedulerConfig:
         for name in ('wake_up_time_s', 'horizon_margin_s', 'k_sigma', 'min_on_s',
                      'min_off_s', 'wake_timeout_s', 'wake_grace_s', 'stall_grace_s',
                      'release_lookahead_s', 'handover_hold_s', 'retry_after_s', 'blob_gate_px',
-                     'accel_sigma', 'yaw_accel_sigma', 'sector_hysteresis_deg',
+                     'accel_sigma_mps2', 'yaw_accel_sigma_rad_s2', 'sector_hysteresis_deg',
                      'search_speed_m_s'):
             require_positive('scheduler config', name, getattr(self, name), allow_zero=True)
         if (self.min_cameras < 1 or self.fail_frames < 1 or self.suspect_frames < 1
@@ -389,8 +389,9 @@ class CameraScheduler:
             return good
         cfg = self.config
         taus = np.array([checked[i][1] - self.estimate.t for i in todo])
-        poses, covs = predict_trajectory(self.estimate, taus, accel_sigma=cfg.accel_sigma,
-                                         yaw_accel_sigma=cfg.yaw_accel_sigma)
+        poses, covs = predict_trajectory(self.estimate, taus,
+                                         accel_sigma_mps2=cfg.accel_sigma_mps2,
+                                         yaw_accel_sigma_rad_s2=cfg.yaw_accel_sigma_rad_s2)
         columns = sorted({self.model.index(checked[i][0]) for i in todo})
         pixels, sigma, _ = self.model.project(poses, covs, columns)
         for row, i in enumerate(todo):
@@ -462,8 +463,8 @@ class CameraScheduler:
         n = max(int(math.ceil(h_max / cfg.horizon_step_s)), 1)
         taus_future = np.linspace(0.0, h_max, n + 1)
         taus = np.concatenate([taus_future, [cfg.release_lookahead_s]]) + (t - est.t)
-        poses, covs = predict_trajectory(est, taus, accel_sigma=cfg.accel_sigma,
-                                         yaw_accel_sigma=cfg.yaw_accel_sigma)
+        poses, covs = predict_trajectory(est, taus, accel_sigma_mps2=cfg.accel_sigma_mps2,
+                                         yaw_accel_sigma_rad_s2=cfg.yaw_accel_sigma_rad_s2)
         must, may = self.model.clearances(poses[:-1], covs[:-1], k_sigma=cfg.k_sigma)
         clear_later = self.model.clearance(poses[-1:])[0]                   # (C,), nominal
         in_horizon = taus_future[:, None] <= horizons[None, :] + 1e-9       # (S, C)

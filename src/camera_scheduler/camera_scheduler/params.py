@@ -83,10 +83,10 @@ SCHEDULER_SPECS = (
               'older estimates mean lost: search', 's', 0.01, 60.0),
     ParamSpec('lost_sigma_m', _C.lost_sigma_m, 'position sigma above which the track is lost',
               'm', 0.001, 100.0),
-    ParamSpec('accel_sigma', _C.accel_sigma, 'unmodelled linear acceleration (1 sigma)',
-              'm/s^2', 0.0, 100.0),
-    ParamSpec('yaw_accel_sigma', _C.yaw_accel_sigma, 'unmodelled angular acceleration',
-              'rad/s^2', 0.0, 100.0),
+    ParamSpec('accel_sigma_mps2', _C.accel_sigma_mps2, 'unmodelled linear acceleration '
+              '(1 sigma)', 'm/s^2', 0.0, 100.0, aliases=('accel_sigma',)),
+    ParamSpec('yaw_accel_sigma_rad_s2', _C.yaw_accel_sigma_rad_s2, 'unmodelled angular '
+              'acceleration', 'rad/s^2', 0.0, 100.0, aliases=('yaw_accel_sigma',)),
     ParamSpec('sector_margin_px', _C.sector_margin_px,
               'image border for deriving the theta-sector table', 'px', 0.0, 300.0,
               read_only=True),

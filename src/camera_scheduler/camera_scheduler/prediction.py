@@ -67,8 +67,8 @@ class WinderEstimate:
         return float(math.sqrt(max(float(eig[-1]), 0.0)))
 
 
-def predict_trajectory(est: WinderEstimate, taus: np.ndarray, *, accel_sigma: float = 0.2,
-                       yaw_accel_sigma: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+def predict_trajectory(est: WinderEstimate, taus: np.ndarray, *, accel_sigma_mps2: float = 0.2,
+                       yaw_accel_sigma_rad_s2: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
     """Predict the pose ``taus`` seconds after ``est.t`` (negative taus predict backwards).
 
     Returns
@@ -91,7 +91,7 @@ def predict_trajectory(est: WinderEstimate, taus: np.ndarray, *, accel_sigma: fl
     poses = np.column_stack([x, y, np.full_like(taus, est.z), est.yaw + wt])
     t2 = taus ** 2
     covs = (est.covariance[None, :, :] + t2[:, None, None] * est.velocity_covariance[None])
-    q = np.array([accel_sigma ** 2, accel_sigma ** 2, yaw_accel_sigma ** 2])
+    q = np.array([accel_sigma_mps2 ** 2, accel_sigma_mps2 ** 2, yaw_accel_sigma_rad_s2 ** 2])
     covs = covs + (0.25 * t2 ** 2)[:, None, None] * np.diag(q)[None]
     return poses, covs
 
