@@ -231,3 +231,15 @@ def test_last_frames_are_extrapolated_and_a_far_first_frame_is_left_out():
     assert sync.counters['observations_dropped_skew'] >= 1
     first4 = min(s.epoch for s in sets if 4 in s.camera_ids)
     assert first4 == pytest.approx(0.21, abs=1e-9)
+
+
+def test_the_frame_id_of_a_frame_is_checked_in_the_core():
+    sync = FrameSynchroniser([1, 2])
+    assert sync.accepts_frame_id(1, 'camera_01_optical')
+    assert not sync.accepts_frame_id(1, 'camera_02_optical')      # another camera's topic
+    assert not sync.accepts_frame_id(1, 'camera_09_optical')      # not in the rig
+    assert not sync.accepts_frame_id(1, 'map')
+    assert not sync.accepts_frame_id(1, None)                     # not a frame at all
+    c = sync.counters
+    assert (c['frame_id_mismatch'], c['camera_not_in_rig'], c['unknown_camera_id'],
+            c['malformed_frame']) == (1, 1, 1, 1)

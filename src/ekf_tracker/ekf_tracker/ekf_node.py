@@ -35,8 +35,8 @@ from ekf_tracker.conversions import (
 from ekf_tracker.params import EKF_SPECS
 from ekf_tracker.pixel_front import REFUSALS
 from ekf_tracker.tracker import JOURNAL_PERIOD_S, JOURNAL_TOPIC, TrackerCore
+from lsvls_core.camera import camera_id_from_frame
 from lsvls_ros.cdr import CdrError, decode_polygon_stamped
-from lsvls_ros.conversions import camera_id_from_frame
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import RELIABLE_QOS, SENSOR_QOS

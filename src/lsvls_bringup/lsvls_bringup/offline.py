@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass
+import math
 from pathlib import Path
 import sys
 import time
@@ -34,6 +35,7 @@ from lsvls_bringup.core_configs import (
 )
 from lsvls_bringup.evaluation import Series, SETTLE_S
 from lsvls_bringup.run_evaluation import evaluate_series
+from lsvls_core.camera import camera_id_from_frame
 from lsvls_core.markers import wrap_angle
 from lsvls_core.rig import Site
 
@@ -160,11 +162,12 @@ def run_pipeline_on_blobs(contents: BagContents, site: Site, preset: str,
     sets = measurements = 0
     start = time.process_time()
     for t_ns, kind, cid, msg in camera_frames(contents):
-        decoded = msg.decode()
         if kind == 'enable':
-            sync.set_camera_awake(cid, bool(decoded.data))
+            sync.set_camera_awake(cid, bool(msg.decode().data))
             continue
-        stamp, blobs = _stamp_and_blobs(decoded)
+        stamp, frame_id, blobs = _frame(msg)
+        if not sync.accepts_frame_id(cid, frame_id):    # as frame_sync checks it
+            continue
         for result, outcome in estimate_frame(sync, tri, ekf, cid, stamp, blobs,
                                               receive_time=t_ns * 1e-9):
             sets += 1
@@ -178,11 +181,16 @@ def run_pipeline_on_blobs(contents: BagContents, site: Site, preset: str,
     return OfflineResult(est, covs, measurements, sets, cpu, pipeline_counters(sync, tri, ekf))
 
 
-def _stamp_and_blobs(decoded) -> tuple[float, np.ndarray]:
-    """A decoded /camera_NN/blobs message: (stamp s, (K, 3) rows u, v px, size)."""
-    stamp = decoded.header.stamp.sec + decoded.header.stamp.nanosec * 1e-9
-    return stamp, np.array([[p.x, p.y, p.z] for p in decoded.polygon.points],
-                           dtype=float).reshape(-1, 3)
+def _frame(msg) -> tuple[float, str | None, np.ndarray]:
+    """A recorded /camera_NN/blobs message decoded as the live nodes decode it
+    (``lsvls_ros.cdr``): (stamp s, frame_id or None when malformed, (K, 3) rows u, v px, size).
+    """
+    from lsvls_ros.cdr import CdrError, decode_polygon_stamped
+
+    try:
+        return decode_polygon_stamped(msg.data, 64)
+    except CdrError:
+        return math.nan, None, np.zeros((0, 3))
 
 
 def _pixels_on_blobs(contents: BagContents, site: Site, values: dict) -> OfflineResult:
@@ -200,8 +208,9 @@ def _pixels_on_blobs(contents: BagContents, site: Site, values: dict) -> Offline
     for t_ns, kind, cid, msg in camera_frames(contents):
         if kind != 'blobs':
             continue
-        decoded = msg.decode()
-        stamp, blobs = _stamp_and_blobs(decoded)
+        stamp, frame_id, blobs = _frame(msg)
+        if frame_id is None or camera_id_from_frame(frame_id) != cid:   # as the EKF checks it
+            continue
         t, outcome = front.push(cid, stamp, blobs, receive_time=t_ns * 1e-9)
         frames += 1
         if ekf.initialised and outcome in ('applied', 'initialised', 'replayed'):

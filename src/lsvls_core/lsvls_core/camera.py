@@ -261,3 +261,11 @@ class PinholeCamera:
         inside = np.minimum.reduce([pixels[:, 0], self.width - pixels[:, 0],
                                     pixels[:, 1], self.height - pixels[:, 1]])
         return np.where(np.isnan(inside), -np.inf, inside)
+
+
+def camera_id_from_frame(frame_id: str) -> int | None:
+    """``camera_07_optical`` -> 7; None if the frame is not a camera optical frame."""
+    parts = frame_id.split('_')
+    if len(parts) >= 2 and parts[0] == 'camera' and parts[1].isdigit():
+        return int(parts[1])
+    return None

@@ -46,14 +46,6 @@ def polygon_to_blobs(msg: PolygonStamped) -> tuple[float, str, np.ndarray]:
     return stamp_to_seconds(msg.header.stamp), msg.header.frame_id, blobs.reshape(-1, 3)
 
 
-def camera_id_from_frame(frame_id: str) -> int | None:
-    """``camera_07_optical`` -> 7; None if the frame is not a camera optical frame."""
-    parts = frame_id.split('_')
-    if len(parts) >= 2 and parts[0] == 'camera' and parts[1].isdigit():
-        return int(parts[1])
-    return None
-
-
 # ---------------------------------------------------------------- camera info
 def camera_info_from_camera(camera: PinholeCamera, stamp_s: float = 0.0) -> CameraInfo:
     """CameraInfo with K, identity R, and P = K [R|t] mapping *world* points to pixels.

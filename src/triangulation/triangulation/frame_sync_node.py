@@ -20,7 +20,6 @@ from std_msgs.msg import Bool
 
 from lsvls_core.params import config_from_values
 from lsvls_ros.cdr import CdrError, decode_polygon_stamped
-from lsvls_ros.conversions import camera_id_from_frame
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, TopicDrops, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
@@ -140,16 +139,7 @@ class FrameSyncNode(Node):
         """Check one frame's frame_id and push it; the sets it completed."""
         sets = []
         counters = self.sync.counters
-        frame_cid = camera_id_from_frame(frame_id) if frame_id is not None else None
-        if frame_id is None:
-            counters['malformed_frame'] += 1
-        elif frame_cid is None:
-            counters['unknown_camera_id'] += 1
-        elif frame_cid not in self.sync.camera_ids:
-            counters['camera_not_in_rig'] += 1
-        elif frame_cid != cid:
-            counters['frame_id_mismatch'] += 1
-        else:
+        if self.sync.accepts_frame_id(cid, frame_id):
             now = self.get_clock().now().nanoseconds * 1e-9
             self.diag.lag(now - stamp)
             if now > 0.0 and 'clock' not in self._first:

@@ -48,6 +48,7 @@ from typing import Iterable
 
 import numpy as np
 
+from lsvls_core.camera import camera_id_from_frame
 from lsvls_core.params import default_of as _d
 from triangulation.params import FRAME_SYNC_SPECS
 
@@ -466,6 +467,27 @@ class FrameSynchroniser:
         self.counters['invalid_blobs'] += int(arr.shape[0] - np.count_nonzero(ok))
         self.counters['invalid_frames'] += 1
         return None
+
+    def accepts_frame_id(self, camera_id: int, frame_id: str | None) -> bool:
+        """True when ``frame_id`` names camera ``camera_id`` of the rig (``camera_NN_...``)
+        for a frame that came on that camera's topic; else False, counted:
+        ``malformed_frame`` (None: the message was not a frame), ``unknown_camera_id`` (no
+        camera id in it), ``camera_not_in_rig`` or ``frame_id_mismatch``.
+        """
+        counters = self.counters
+        if frame_id is None:
+            counters['malformed_frame'] += 1
+            return False
+        frame_cid = camera_id_from_frame(frame_id)
+        if frame_cid is None:
+            counters['unknown_camera_id'] += 1
+        elif frame_cid not in self._cams:
+            counters['camera_not_in_rig'] += 1
+        elif frame_cid != camera_id:
+            counters['frame_id_mismatch'] += 1
+        else:
+            return True
+        return False
 
     def push(self, camera_id: int, stamp: float, blobs: np.ndarray,
              receive_time: float | None = None) -> list[FrameSet]:
