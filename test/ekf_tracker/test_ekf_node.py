@@ -206,6 +206,10 @@ def test_node_tracks_and_survives_bad_input():
         keys = {kv.key for a in feeder.diag for st in a.status for kv in st.values}
         assert {'update_rate_hz', 'odom_rate_hz', 'nis_mean_window', 'gated', 'invalid',
                 'resets_total'} <= keys
+        # the refused markers are counted on their topic, whose publishers are named
+        values = {kv.key: kv.value for a in feeder.diag for st in a.status for kv in st.values}
+        assert values['markers_dropped'] == '2'
+        assert values['markers_publishers']     # the feeder's node
 
 
 @pytest.mark.ros

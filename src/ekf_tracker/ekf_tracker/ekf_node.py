@@ -37,7 +37,7 @@ from ekf_tracker.pixel_front import REFUSALS
 from ekf_tracker.tracker import JOURNAL_PERIOD_S, JOURNAL_TOPIC, TrackerCore
 from lsvls_core.camera import camera_id_from_frame
 from lsvls_ros.cdr import CdrError, decode_polygon_stamped
-from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, WARN
+from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, TopicDrops, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import RELIABLE_QOS, SENSOR_QOS
 from lsvls_ros.runner import run_node
@@ -90,6 +90,7 @@ class EkfNode(Node):
         self._journal_seq = 0
         self.pred_pub = (self.create_publisher(PoseWithCovarianceStamped, '/winder/pose_predicted',
                                                RELIABLE_QOS) if p['lookahead_s'] > 0 else None)
+        self._blob_topics = {cam.camera_id: f'/{cam.name}/blobs' for cam in site.cameras}
         if self._mode == 'markers':
             self.create_subscription(PointCloud2, '/winder/markers', self._on_markers,
                                      RELIABLE_QOS)
@@ -103,6 +104,7 @@ class EkfNode(Node):
             self.create_subscription(PoseWithCovarianceStamped, '/winder/pose_measured',
                                      self._on_pose, RELIABLE_QOS)
         self.diag = DiagnosticsReporter(self, 'ekf', period_s=3600.0)
+        self._topic_drops = TopicDrops(self, self.diag)
         self._warnings = ThrottledWarnings(self)
         self._timer = self.create_timer(1.0 / p['prediction_rate_hz'], self._on_timer)
         # one-shot: a measurement that came within the interval is published at its end
@@ -117,12 +119,13 @@ class EkfNode(Node):
     # ------------------------------------------------------------ input
     def _on_markers(self, msg: PointCloud2) -> None:
         if msg.header.frame_id != self._frame:
-            self._reject('wrong_frame', f'markers in frame {msg.header.frame_id!r}')
+            self._reject('wrong_frame', f'markers in frame {msg.header.frame_id!r}',
+                         'markers', '/winder/markers')
             return
         try:
             t, markers, covs = markers_from_cloud(msg)
         except MessageError as exc:
-            self._reject('malformed', f'markers: {exc}')
+            self._reject('malformed', f'markers: {exc}', 'markers', '/winder/markers')
             return
         now = self._now()
         self.diag.lag(now - t)
@@ -135,10 +138,12 @@ class EkfNode(Node):
         try:
             stamp, frame_id, blobs = decode_polygon_stamped(raw, MAX_DECODED_POINTS)
         except CdrError as exc:
-            self._reject('malformed', f'camera {cid} frame: {exc}')
+            self._reject('malformed', f'camera {cid} frame: {exc}', f'camera_{cid:02d}',
+                         self._blob_topics[cid])
             return
         if camera_id_from_frame(frame_id) != cid:
-            self._reject('wrong_frame', f'camera {cid} frame in {frame_id!r}')
+            self._reject('wrong_frame', f'camera {cid} frame in {frame_id!r}',
+                         f'camera_{cid:02d}', self._blob_topics[cid])
             return
         now = self._now()
         self.diag.lag(now - stamp)
@@ -148,15 +153,20 @@ class EkfNode(Node):
 
     def _on_pose(self, msg: PoseWithCovarianceStamped) -> None:
         if msg.header.frame_id != self._frame:
-            self._reject('wrong_frame', f'pose in frame {msg.header.frame_id!r}')
+            self._reject('wrong_frame', f'pose in frame {msg.header.frame_id!r}', 'pose',
+                         '/winder/pose_measured')
             return
         t, pose, cov = pose_from_msg(msg)
         now = self._now()
         self.diag.lag(now - t)
         self._handle(self.core.pose(now, t, pose, cov), t)
 
-    def _reject(self, key: str, text: str) -> None:
+    def _reject(self, key: str, text: str, topic_key: str, topic: str) -> None:
+        """Count a refused input (``key``) and its topic, whose publishers the diagnostics
+        name (``lsvls_ros.diagnostics.TopicDrops``).
+        """
         self.diag.count(key)
+        self._topic_drops.add(topic_key, topic)
         self._warnings.warn('reject', lambda: f'rejected measurement: {text}')
 
     def _handle(self, outcome: str, t: float) -> None:
@@ -266,6 +276,9 @@ class EkfNode(Node):
             sig = math.sqrt(max(ekf.covariance[0, 0] + ekf.covariance[1, 1], 0.0))
             diag.set_value('sigma_xy_m', sig)
             diag.set_status(OK, 'tracking')
+        refused = self._topic_drops.report()
+        if refused and diag.level == OK:
+            diag.set_status(WARN, 'inputs refused in the last period: ' + '; '.join(refused))
         diag.publish()
 
 
