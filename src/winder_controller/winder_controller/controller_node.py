@@ -23,7 +23,14 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
 from lsvls_ros.conversions import pose_covariance_6x6, state_from_odometry
-from lsvls_ros.diagnostics import DiagnosticsReporter, ERROR, OK, ThrottledWarnings, WARN
+from lsvls_ros.diagnostics import (
+    DiagnosticsReporter,
+    ERROR,
+    OK,
+    ThrottledWarnings,
+    TopicDrops,
+    WARN,
+)
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.polled import PolledReader
 from lsvls_ros.qos import RELIABLE_QOS
@@ -75,6 +82,8 @@ class WinderControllerNode(Node):
         self._odom = self._reader.subscribe(Odometry, '/winder/odom', RELIABLE_QOS)
         self.create_service(SetBool, '~/enable_winding', self._on_enable)
         self._diag = DiagnosticsReporter(self, 'route following', hardware_id='winder')
+        #: refused odometry, reported with the publishers of /winder/odom
+        self._topic_drops = TopicDrops(self, self._diag)
         self._warnings = ThrottledWarnings(self)
         self._layout_label = ','.join(SIGNAL_FIELDS)
         window = max(2, round(route.lap_period * p['control_rate_hz']))
@@ -100,6 +109,7 @@ class WinderControllerNode(Node):
         if not self._core.on_odometry(s['t'], s['x'], s['y'], s['yaw'], s['v_forward'],
                                       s['yaw_rate'], variance, now):
             self._diag.count('odom_not_good')
+            self._topic_drops.add('odom', '/winder/odom')
             reason = self._core.watchdog.check(now).reason or 'non-finite odometry'
             self._warnings.warn('refused', lambda: f'winder_controller: odometry refused: '
                                 f'{reason}', 2.0)
@@ -165,6 +175,9 @@ class WinderControllerNode(Node):
             d.set_status(WARN, 'driving onto the route')
         else:
             d.set_status(OK, out.control.mode.name.lower())
+        refused = self._topic_drops.report()
+        if refused and d.level == OK:
+            d.set_status(WARN, 'odometry refused in the last period: ' + '; '.join(refused))
 
     def destroy_node(self) -> None:
         """Send one zero command before going away."""
