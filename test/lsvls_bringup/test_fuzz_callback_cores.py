@@ -111,10 +111,12 @@ def test_ekf_survives_any_measurement(site, junk):
                           MARKER_ARRAYS, COV_ARRAYS), max_size=12))
 def test_tracker_core_survives_any_input_and_publishes_only_finite_odometry(site, junk):
     """The ekf_tracker node's core (``ekf_tracker.tracker``): any input, any publish time."""
-    from ekf_tracker.tracker import TrackerCore
+    from ekf_tracker.tracker import replay_journal, TrackerCore
     from lsvls_bringup.core_configs import ekf_parameters
 
-    core = TrackerCore(ekf_parameters('tuned'), site, journal=True)
+    values = ekf_parameters('tuned')
+    core = TrackerCore(values, site, journal=True)
+    published = []
     for kind, now, t, z, cov in junk:
         if kind == 'markers':
             assert isinstance(core.markers(now, t, z, cov), str)
@@ -125,7 +127,11 @@ def test_tracker_core_survives_any_input_and_publishes_only_finite_odometry(site
             if out is not None:
                 assert np.isfinite(out.mean).all() and np.isfinite(out.covariance).all()
                 assert math.isfinite(out.t_s)
-    assert isinstance(core.take_journal(), list)
+                published.append(out)
+    # whatever came in, the journal replays to the same publishes
+    replayed = replay_journal(lambda: TrackerCore(values, site), core.take_journal())
+    assert [p.t_s for p in replayed] == [p.t_s for p in published]
+    assert all(np.array_equal(a.mean, b.mean) for a, b in zip(published, replayed))
 
 
 @settings(max_examples=150, deadline=None)

@@ -27,7 +27,7 @@ from camera_scheduler.conversions import active_message, estimate_from_odometry
 from camera_scheduler.core import CameraScheduler, SchedulerConfig
 from camera_scheduler.params import SCHEDULER_SPECS
 from camera_scheduler.sector import derive_sector_table
-from lsvls_ros.cdr import CdrError, decode_polygon_stamped
+from lsvls_ros.cdr import CdrError, decode_polygon_stamped, MAX_FRAME_POINTS
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, TopicDrops, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.polled import PolledReader
@@ -40,8 +40,6 @@ NODE_NAME = 'camera_scheduler'
 #: Frames kept per camera between two decision ticks (100 Hz frames, 50 Hz ticks: 2; the
 #: rest covers a stall of the process of up to 0.5 s; older frames are dropped).
 BLOB_QUEUE_DEPTH = 50
-#: Frames with more points than this are not decoded (the core refuses more than 4 blobs).
-MAX_DECODED_POINTS = 64
 
 _CONFIG_KEYS = [f for f in SchedulerConfig.__dataclass_fields__]
 
@@ -166,7 +164,7 @@ class CameraSchedulerNode(Node):
         frames = []
         for _, cid, got in received:
             try:   # serialized (lsvls_ros.cdr): a flood of big messages costs its bytes only
-                stamp, _, blobs = decode_polygon_stamped(got.msg, MAX_DECODED_POINTS)
+                stamp, _, blobs = decode_polygon_stamped(got.msg, MAX_FRAME_POINTS)
             except CdrError:
                 self.diag.count('frames_malformed')
                 self._topic_drops.add(f'camera_{cid:02d}', self._blob_topics[cid])

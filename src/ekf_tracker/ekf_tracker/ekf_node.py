@@ -36,7 +36,7 @@ from ekf_tracker.params import EKF_SPECS
 from ekf_tracker.pixel_front import REFUSALS
 from ekf_tracker.tracker import JOURNAL_PERIOD_S, JOURNAL_TOPIC, TrackerCore
 from lsvls_core.camera import camera_id_from_frame
-from lsvls_ros.cdr import CdrError, decode_polygon_stamped
+from lsvls_ros.cdr import CdrError, decode_polygon_stamped, MAX_FRAME_POINTS
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, TopicDrops, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import RELIABLE_QOS, SENSOR_QOS
@@ -44,8 +44,6 @@ from lsvls_ros.runner import run_node
 from lsvls_ros.site import load_rig_parameter
 
 NODE_NAME = 'ekf_tracker'
-#: Camera frames with more points than this are not decoded (pixels mode; at most 4 blobs).
-MAX_DECODED_POINTS = 64
 #: The journal's QoS: reliable and transient-local with the last 10 s of chunks (10 Hz, a
 #: few kB each), so a recorder that discovers the topic late still gets its beginning.
 JOURNAL_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -136,7 +134,7 @@ class EkfNode(Node):
         stamp-corrected, fused on its own.
         """
         try:
-            stamp, frame_id, blobs = decode_polygon_stamped(raw, MAX_DECODED_POINTS)
+            stamp, frame_id, blobs = decode_polygon_stamped(raw, MAX_FRAME_POINTS)
         except CdrError as exc:
             self._reject('malformed', f'camera {cid} frame: {exc}', f'camera_{cid:02d}',
                          self._blob_topics[cid])

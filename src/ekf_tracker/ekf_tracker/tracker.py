@@ -14,8 +14,9 @@ values it reproduces every published odometry exactly (same floating-point opera
 the same order). Records are ``[kind, now_s, n, payload (n values)]``:
 
 * ``KIND_START``: no payload (a core was created: the node (re)started)
-* ``KIND_MARKERS``: t (s), markers (9, m, rows p1 p2 p3), covariances (27, m^2)
-* ``KIND_POSE``: t (s), pose x y z theta (4), covariance (16)
+* ``KIND_MARKERS``: t (s), markers (9, m, rows p1 p2 p3), covariances (27, m^2; absent when
+  the input had none)
+* ``KIND_POSE``: t (s), pose x y z theta (4), covariance (16; absent when none)
 * ``KIND_BLOBS``: camera id, stamp (s), blob count K, blobs (3K: u, v px, size)
 * ``KIND_ODOMETRY``: no payload (an ``odometry(now_s)`` call)
 
@@ -47,6 +48,10 @@ KIND_MARKERS = 1.0
 KIND_POSE = 2.0
 KIND_BLOBS = 3.0
 KIND_ODOMETRY = 9.0
+
+#: Payload sizes of each record kind (None: any; blobs: 3 + 3K).
+_PAYLOAD_SIZES = {KIND_START: (0,), KIND_MARKERS: (10, 37), KIND_POSE: (5, 21),
+                  KIND_BLOBS: None, KIND_ODOMETRY: (0,)}
 
 #: Outcomes of an update that publish at once (rate-limited by the node).
 ACCEPTED = ('applied', 'replayed')
@@ -96,21 +101,31 @@ class TrackerCore:
         self._journal: list[float] | None = [KIND_START, 0.0, 0.0] if journal else None
 
     # ------------------------------------------------------------ inputs
-    def markers(self, now_s: float, t: float, markers: np.ndarray, covs: np.ndarray) -> str:
-        """One triangulated marker set (3, 3) m with covariances (3, 3, 3) m^2 at ``t`` s."""
-        if self._journal is not None:
-            self._journal += [KIND_MARKERS, now_s, 37.0, t]
-            self._journal += np.asarray(markers, dtype=float).ravel().tolist()
-            self._journal += np.asarray(covs, dtype=float).ravel().tolist()
+    def markers(self, now_s: float, t: float, markers: np.ndarray,
+                covs: np.ndarray | None) -> str:
+        """One triangulated marker set (3, 3) m with covariances (3, 3, 3) m^2 (or None) at
+        ``t`` s.
+        """
+        if np.shape(markers) == (3, 3) and (covs is None or np.shape(covs) == (3, 3, 3)):
+            self._record(KIND_MARKERS, now_s, t, markers, covs)
+        # (any other shape is refused by the filter unchanged: nothing to replay)
         return self._after(self.ekf.update_markers(t, markers, covs))
 
-    def pose(self, now_s: float, t: float, pose: np.ndarray, cov: np.ndarray) -> str:
-        """One triangulated pose (x, y, z m, theta rad) with covariance (4, 4) at ``t`` s."""
-        if self._journal is not None:
-            self._journal += [KIND_POSE, now_s, 21.0, t]
-            self._journal += np.asarray(pose, dtype=float).ravel().tolist()
-            self._journal += np.asarray(cov, dtype=float).ravel().tolist()
+    def pose(self, now_s: float, t: float, pose: np.ndarray, cov: np.ndarray | None) -> str:
+        """One triangulated pose (x, y, z m, theta rad) with covariance (4, 4) (or None) at
+        ``t`` s.
+        """
+        if np.size(pose) == 4 and (cov is None or np.shape(cov) == (4, 4)):
+            self._record(KIND_POSE, now_s, t, pose, cov)
         return self._after(self.ekf.update_pose(t, pose, cov))
+
+    def _record(self, kind: float, now_s: float, *parts) -> None:
+        """Append a journal record of ``parts`` (numbers or arrays, None = absent)."""
+        if self._journal is None:
+            return
+        values = [float(v) for part in parts if part is not None
+                  for v in np.ravel(np.asarray(part, dtype=float))]
+        self._journal += [kind, float(now_s), float(len(values)), *values]
 
     def blobs(self, now_s: float, camera_id: int, stamp: float, blobs: np.ndarray
               ) -> tuple[float, str]:
@@ -120,10 +135,7 @@ class TrackerCore:
         if self.front is None:
             raise RuntimeError('tracker: blobs are fused in pixels mode only')
         blobs = np.asarray(blobs, dtype=float).reshape(-1, 3)
-        if self._journal is not None:
-            self._journal += [KIND_BLOBS, now_s, 3.0 + blobs.size, float(camera_id), stamp,
-                              float(len(blobs))]
-            self._journal += blobs.ravel().tolist()
+        self._record(KIND_BLOBS, now_s, camera_id, stamp, len(blobs), blobs)
         t, outcome = self.front.push(camera_id, stamp, blobs, receive_time=now_s)
         return t, (self._after(outcome) if outcome else outcome)
 
@@ -139,8 +151,7 @@ class TrackerCore:
         ``odom_stale_ticks``), not newer than the last one (``odom_skipped_clock``) or not
         finite (the filter is reset; ``nonfinite_resets``).
         """
-        if self._journal is not None:
-            self._journal += [KIND_ODOMETRY, now_s, 0.0]
+        self._record(KIND_ODOMETRY, now_s)
         ekf = self.ekf
         if not ekf.initialised:
             return None
@@ -195,13 +206,17 @@ def journal_records(data: Iterable[float]) -> Iterator[tuple[float, float, np.nd
         if i + 3 > flat.size:
             raise JournalError(f'journal: truncated record header at {i}')
         kind, now, n = flat[i], flat[i + 1], flat[i + 2]
-        if kind not in (KIND_START, KIND_MARKERS, KIND_POSE, KIND_BLOBS, KIND_ODOMETRY) or not (
-                n >= 0 and n == int(n)):
+        if kind not in _PAYLOAD_SIZES or not (n >= 0 and n == int(n)) or (
+                _PAYLOAD_SIZES[kind] is not None and int(n) not in _PAYLOAD_SIZES[kind]):
             raise JournalError(f'journal: bad record header {flat[i:i + 3].tolist()} at {i}')
         end = i + 3 + int(n)
         if end > flat.size:
             raise JournalError(f'journal: truncated record at {i}')
-        yield float(kind), float(now), flat[i + 3:end]
+        payload = flat[i + 3:end]
+        if kind == KIND_BLOBS and not (payload.size >= 3 and np.isfinite(payload[:3]).all()
+                                       and payload.size == 3 + 3 * payload[2]):
+            raise JournalError(f'journal: bad blobs record at {i}')
+        yield float(kind), float(now), payload
         i = end
 
 
@@ -218,9 +233,10 @@ def replay_journal(make_core: Callable[[], TrackerCore], data: Iterable[float]
             core = make_core()
         elif kind == KIND_MARKERS:
             core.markers(now, float(payload[0]), payload[1:10].reshape(3, 3),
-                         payload[10:37].reshape(3, 3, 3))
+                         payload[10:37].reshape(3, 3, 3) if payload.size == 37 else None)
         elif kind == KIND_POSE:
-            core.pose(now, float(payload[0]), payload[1:5], payload[5:21].reshape(4, 4))
+            core.pose(now, float(payload[0]), payload[1:5],
+                      payload[5:21].reshape(4, 4) if payload.size == 21 else None)
         elif kind == KIND_BLOBS:
             count = int(payload[2])
             core.blobs(now, int(payload[0]), float(payload[1]),

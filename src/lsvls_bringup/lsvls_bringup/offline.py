@@ -185,10 +185,10 @@ def _frame(msg) -> tuple[float, str | None, np.ndarray]:
     """A recorded /camera_NN/blobs message decoded as the live nodes decode it
     (``lsvls_ros.cdr``): (stamp s, frame_id or None when malformed, (K, 3) rows u, v px, size).
     """
-    from lsvls_ros.cdr import CdrError, decode_polygon_stamped
+    from lsvls_ros.cdr import CdrError, decode_polygon_stamped, MAX_FRAME_POINTS
 
     try:
-        return decode_polygon_stamped(msg.data, 64)
+        return decode_polygon_stamped(msg.data, MAX_FRAME_POINTS)
     except CdrError:
         return math.nan, None, np.zeros((0, 3))
 

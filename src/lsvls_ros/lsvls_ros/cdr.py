@@ -22,6 +22,9 @@ _LE = struct.Struct('<iII')
 _BE = struct.Struct('>iII')
 _COUNT_LE = struct.Struct('<I')
 _COUNT_BE = struct.Struct('>I')
+#: Points of a camera frame beyond which the nodes do not decode it (a Wiimote reports at
+#: most 4 blobs; the cores count 5 up to this as too many blobs).
+MAX_FRAME_POINTS = 64
 #: Largest frame_id accepted, bytes (a camera's is ``camera_NN_optical``).
 MAX_FRAME_ID = 256
 

@@ -19,7 +19,7 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Bool
 
 from lsvls_core.params import config_from_values
-from lsvls_ros.cdr import CdrError, decode_polygon_stamped
+from lsvls_ros.cdr import CdrError, decode_polygon_stamped, MAX_FRAME_POINTS
 from lsvls_ros.diagnostics import DiagnosticsReporter, OK, ThrottledWarnings, TopicDrops, WARN
 from lsvls_ros.params import declare_parameters, ParameterError
 from lsvls_ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
@@ -32,9 +32,6 @@ from triangulation.sync import FrameSynchroniser, SyncConfig
 NODE_NAME = 'frame_sync'
 
 
-#: More points than this in a frame: not decoded (a camera has at most 4 blobs; the core
-#: counts 5..this as too_many_blobs).
-MAX_DECODED_POINTS = 64
 
 #: counters that mean input was dropped (warned about, throttled)
 DROP_KEYS = ('unknown_camera', 'bad_stamp', 'future_stamp', 'stale_stamp',
@@ -129,7 +126,7 @@ class FrameSyncNode(Node):
         is not a well-formed PolygonStamped (sorted last, counted by ``_push``).
         """
         try:
-            stamp, frame_id, blobs = decode_polygon_stamped(raw, MAX_DECODED_POINTS)
+            stamp, frame_id, blobs = decode_polygon_stamped(raw, MAX_FRAME_POINTS)
         except CdrError:
             return math.inf, cid, None, None
         return stamp, cid, frame_id, blobs
