@@ -98,3 +98,18 @@ camera_scheduler:
     search_dwell_s: 1.0
     # speed bound of the winder: the search region grows at it [m/s], range [0.0, 20.0]
     search_speed_m_s: 1.0
+    # footprint policy: wake only the cameras the coverage plan needs, just in time, and sleep
+    # those the cover does not need (false: wake every camera the markers enter) [-]
+    plan_coverage: false
+    # look-ahead of the coverage plan (at least the longest horizon + handover_hold_s and
+    # release_lookahead_s) [s], range [0.05, 10.0]
+    plan_lookahead_s: 2.0
+    # coverage plan: a view whose markers are surely less than this inside the image is weak (a
+    # second camera is woken beside it) [px], range [0.0, 500.0]
+    weak_margin_px: 40.0
+    # coverage plan: a view further than this from the camera's vertical is weak [deg], range
+    # [0.0, 90.0]
+    weak_view_angle_deg: 60.0
+    # coverage plan: a camera whose good frames lately lie further than this (RMS) from the
+    # predicted markers has a weak view [px], range [0.0, 1000.0]
+    weak_residual_px: 5.0

@@ -104,8 +104,8 @@ def test_camera_whose_frames_stop_is_replaced_within_horizon_plus_n_frames(site)
     """Camera 3 dies at 1.9 s, after cameras 1 and 2 handed over to 3 and 4: it is
     marked failed after N frames and camera 1 or 2 (which still sees) is woken."""
     t_fail = 1.9
-    result = simulate(site, SchedulerConfig(), laps=0.25, wake_delay_s=WAKE,
-                      failures={3: t_fail})
+    result = simulate(site, SchedulerConfig(plan_coverage=False), laps=0.25,
+                      wake_delay_s=WAKE, failures={3: t_fail})
     before = result.times < t_fail
     assert result.covered[before].min() >= 2
     c3 = result.camera_ids.index(3)
@@ -270,7 +270,7 @@ def test_no_chatter_at_a_footprint_edge(site):
 
 
 def test_driver_wake_up_time_lengthens_the_horizon(site):
-    sched = CameraScheduler(site)
+    sched = CameraScheduler(site, SchedulerConfig(plan_coverage=False))
     assert sched.horizon(3) == pytest.approx(0.4)
     assert sched.set_wake_up_time(3, 0.8)
     assert sched.horizon(3) == pytest.approx(0.9)

@@ -25,7 +25,7 @@ def test_replacement_is_woken_after_suspect_frames(site, suspect_frames):
     """Camera 3 stops at 1.9 s, where camera 1 or 2 still sees the markers: the replacement
     is woken suspect_frames frame periods after its last frame, not fail_frames."""
     t_stop = 1.9
-    cfg = SchedulerConfig(suspect_frames=suspect_frames)
+    cfg = SchedulerConfig(suspect_frames=suspect_frames, plan_coverage=False)
     result = simulate(site, cfg, laps=0.2, wake_delay_s=WAKE, failures={3: t_stop})
     woken = _first(result.reasons, 'activate: replacement', after=t_stop)
     assert t_stop + suspect_frames * FRAME - FRAME <= woken
@@ -103,7 +103,7 @@ def test_a_silence_of_every_camera_at_once_blames_none(site, grace):
     """Every camera sends nothing from 1.9 s to 2.1 s (a starved host, not a camera): no
     camera is suspect and none is woken as a replacement, while up to stall_grace_s of the
     common silence is forgiven; without it the scheduler wakes replacements (more load)."""
-    cfg = SchedulerConfig(stall_grace_s=grace)
+    cfg = SchedulerConfig(stall_grace_s=grace, plan_coverage=False)
     sched = CameraScheduler(site, cfg)
     stall = [(cam.camera_id, 1.9, 2.1) for cam in site.cameras]
     result = simulate(site, laps=0.2, wake_delay_s=WAKE, outages=stall, scheduler=sched)

@@ -128,6 +128,7 @@ def test_scheduler_node_wakes_hands_over_and_replaces_a_dead_camera(slow_rig, po
     # than the default 1 s, and this test is about handover and replacement, not the sweep
     params = {'rig_file': slow_rig, 'wake_up_time_s': 0.2, 'decision_rate_hz': 50.0,
               'release_lookahead_s': LOOKAHEAD_S, 'fail_frames': 40, 'policy': policy,
+              'plan_coverage': False,
               'search_dwell_s': 5.0}
     with node_process('camera_scheduler.scheduler_node', params) as proc, \
             private_node('scheduler_test') as (node, executor):

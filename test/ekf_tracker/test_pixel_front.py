@@ -33,13 +33,14 @@ def make_front(**kw):
     return pf.PixelFront(site, ekf, pf.PixelFrontConfig(**kw))
 
 
-def test_stamp_corrector_refuses_repeated_and_backwards_stamps():
+def test_stamp_corrector_refuses_backwards_stamps_and_takes_queued_ones():
     corr = pf.StampCorrector([1])
     assert corr.correct(1, 1.0) is not None
-    assert corr.correct(1, 1.0) is None and corr.correct(1, 0.995) is None
-    t, sigma = corr.correct(1, 1.0101)
-    assert t == pytest.approx(1.0101, abs=2e-3) and sigma > 0.0
-    assert corr.refused == 2
+    assert corr.correct(1, 0.995) is None
+    assert corr.correct(1, 1.0) is not None       # queued behind the first: same stamp
+    t, sigma = corr.correct(1, 1.0201)
+    assert t == pytest.approx(1.0201, abs=2e-3) and sigma > 0.0
+    assert corr.refused == 1
 
 
 def test_offset_tracker_learns_the_difference_of_two_cameras():

@@ -121,7 +121,8 @@ def test_long_silence_restarts_the_clock_model():
     feed(sync, merged(regular(1, 3.1055, 30), regular(2, 3.1001, 30)))
     assert sync.counters['clock_resets'] == 2
     assert sync.counters['future_stamp'] == 0
-    assert sync.clock(1).predict(sync.clock(1).index) == pytest.approx(3.1055 + 0.29, abs=1e-6)
+    clock = sync.clock(1)
+    assert clock.predict(clock.newest_index) == pytest.approx(3.1055 + 0.29, abs=1e-6)
 
 
 def test_interpolation_puts_a_moving_blob_at_the_epoch():

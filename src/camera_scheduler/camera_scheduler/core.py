@@ -74,6 +74,21 @@ Shared rules, in order, at every ``step``:
 6. replacement: if fewer than ``min_cameras`` enabled cameras stay (e.g. after
    a failure), wake the sleeping cameras that see the markers now, best
    clearance first, released ones included.
+
+With ``plan_coverage`` (footprint policy) rules 3 and 5 are the coverage plan instead
+(``coverage``; samples every ``horizon_step_s`` over ``plan_lookahead_s``): at every sample
+at least ``min_cameras`` cameras must surely see the markers (must clearance >=
+``sleep_margin_px``), one more where the covering views are *weak* (markers surely less than
+``weak_margin_px`` inside the image, a view more than ``weak_view_angle_deg`` off the
+camera's vertical, or a camera whose good frames lie more than ``weak_residual_px`` RMS from
+the prediction). A camera is woken only when the first sample short of cameras is within
+its horizon + ``handover_hold_s`` (it then delivers that long before the outgoing camera
+leaves): of those that see that sample (nominal clearance >= ``wake_margin_px``), the one
+that keeps seeing longest. An enabled camera that is not delivering, or (with
+``early_release``) a delivering one, sleeps once the others -- for a delivering one, only
+cameras that have delivered for ``handover_hold_s`` -- give every sample up to
+``release_lookahead_s`` that it covers what the plan needs, shortest remaining view first.
+Rules 1, 2, 4 and 6 stay as above.
 """
 
 from __future__ import annotations
@@ -86,9 +101,10 @@ import math
 
 import numpy as np
 
+from camera_scheduler import coverage
 from camera_scheduler.prediction import predict_trajectory, WinderEstimate
 from camera_scheduler.sector import derive_sector_table, SectorTable
-from camera_scheduler.visibility import blobs_match, FootprintModel, pose_on_plane
+from camera_scheduler.visibility import FootprintModel, match_residual, pose_on_plane
 from lsvls_core.camera import WIIMOTE_MAX_BLOBS
 from lsvls_core.config import require_positive
 from lsvls_core.rig import Site
@@ -118,6 +134,8 @@ _DISC_WEIGHTS = np.exp(-2.0 * np.sum(_DISC ** 2, axis=1))
 _DISC_WEIGHTS /= _DISC_WEIGHTS.sum()
 #: radius (m) about a find in which the cameras that see the same place are looked for
 _PLACE_RADIUS_M = 0.3
+#: gain of each camera's running mean of its good frames' blob residual (about 20 frames)
+_RESIDUAL_GAIN = 0.05
 
 
 class Action(enum.Enum):
@@ -185,6 +203,11 @@ class SchedulerConfig:
     max_search_cameras: int = 4
     search_dwell_s: float = 1.0
     search_speed_m_s: float = 1.0
+    plan_coverage: bool = False
+    plan_lookahead_s: float = 2.0
+    weak_margin_px: float = 40.0
+    weak_view_angle_deg: float = 60.0
+    weak_residual_px: float = 5.0
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -201,7 +224,8 @@ class SchedulerConfig:
                      'min_off_s', 'wake_timeout_s', 'wake_grace_s', 'stall_grace_s',
                      'release_lookahead_s', 'handover_hold_s', 'retry_after_s', 'blob_gate_px',
                      'accel_sigma_mps2', 'yaw_accel_sigma_rad_s2', 'sector_hysteresis_deg',
-                     'search_speed_m_s'):
+                     'search_speed_m_s', 'plan_lookahead_s', 'weak_margin_px',
+                     'weak_view_angle_deg', 'weak_residual_px'):
             require_positive('scheduler config', name, getattr(self, name), allow_zero=True)
         if (self.min_cameras < 1 or self.fail_frames < 1 or self.suspect_frames < 1
                 or self.max_search_cameras < 1):
@@ -233,6 +257,7 @@ class _Cam:
     search_since: float = -math.inf      # start of its dwell in the current search
     tried: bool = False                  # searched its dwell without a find (this round)
     search_blobs: np.ndarray | None = None   # blobs of its last good frame while searching
+    residual_px: float = 0.0             # mean blob-to-prediction distance of its good frames
 
 
 @dataclass
@@ -280,6 +305,7 @@ class CameraScheduler:
         self._cams = {cid: _Cam(cid) for cid in self.camera_ids}
         self._image_px = {cam.camera_id: np.array([cam.width, cam.height], dtype=float)
                           for cam in site.cameras}
+        self._positions = np.stack([cam.position for cam in site.cameras])   # (C, 3) m
         self.stats = SchedulerStats()
         self.estimate: WinderEstimate | None = None
         self._lost = True
@@ -297,6 +323,7 @@ class CameraScheduler:
         self._start_sigma = float(initial_sigma_m)
         self._start_time = float(start_time)
         self._stepped = False
+        self._residuals: list[float] = []
 
     # ------------------------------------------------------------------ inputs
     def update_estimate(self, estimate: WinderEstimate) -> bool:
@@ -349,9 +376,12 @@ class CameraScheduler:
         """
         checked = [self._checked_frame(*frame) for frame in frames]
         good = self._frames_good(checked)
-        for item, ok in zip(checked, good):
+        for item, ok, residual in zip(checked, good, self._residuals):
             if item is not None:
                 self._register_frame(*item, ok)
+                if ok and math.isfinite(residual):
+                    cam = self._cams[item[0]]
+                    cam.residual_px += _RESIDUAL_GAIN * (residual - cam.residual_px)
         return good
 
     def _checked_frame(self, camera_id: int, t: float, blobs: np.ndarray,
@@ -382,6 +412,7 @@ class CameraScheduler:
         gate of the markers predicted at the frame's capture time, in its camera.
         """
         good = [item is not None and item[2].shape[0] >= 3 for item in checked]
+        self._residuals = [math.nan] * len(checked)
         if self.estimate is None or self._searching:
             return good            # searching: no prediction to check the blobs against
         todo = [i for i, ok in enumerate(good) if ok]
@@ -396,8 +427,10 @@ class CameraScheduler:
         pixels, sigma, _ = self.model.project(poses, covs, columns)
         for row, i in enumerate(todo):
             col = columns.index(self.model.index(checked[i][0]))
-            good[i] = blobs_match(pixels[row, col], sigma[row, col], checked[i][2],
-                                  gate_px=cfg.blob_gate_px, k_sigma=cfg.k_sigma)
+            residual = match_residual(pixels[row, col], sigma[row, col], checked[i][2],
+                                      gate_px=cfg.blob_gate_px, k_sigma=cfg.k_sigma)
+            good[i] = math.isfinite(residual)
+            self._residuals[i] = residual
         return good
 
     def _register_frame(self, camera_id: int, t: float, blobs: np.ndarray, arrival: float,
@@ -495,6 +528,104 @@ class CameraScheduler:
             enters = np.any(working[:-1] & in_horizon, axis=0)
             will_see = working[-1]
         return enters, stays, will_see, clear_now
+
+    def _coverage_inputs(self, t: float, suspects: set[int]) -> dict[str, np.ndarray]:
+        """The arrays ``coverage.plan_wakes`` and ``coverage.redundant`` take, on samples
+        every ``horizon_step_s`` up to ``plan_lookahead_s`` (at least the longest horizon +
+        ``handover_hold_s`` and ``release_lookahead_s``) from ``t`` (s).
+        """
+        cfg = self.config
+        est = self.estimate
+        assert est is not None
+        horizons = np.array([self.horizon(cid) for cid in self.camera_ids])
+        span = max(cfg.plan_lookahead_s, float(horizons.max()) + cfg.handover_hold_s,
+                   cfg.release_lookahead_s)
+        n = max(int(math.ceil(span / cfg.horizon_step_s - 1e-9)), 1)
+        taus = np.linspace(0.0, n * cfg.horizon_step_s, n + 1)
+        poses, covs = predict_trajectory(est, taus + (t - est.t),
+                                         accel_sigma_mps2=cfg.accel_sigma_mps2,
+                                         yaw_accel_sigma_rad_s2=cfg.yaw_accel_sigma_rad_s2)
+        must, nominal, _ = self.model.clearance_bands(poses, covs, k_sigma=cfg.k_sigma)
+        covers = must >= cfg.sleep_margin_px
+        sees = nominal >= cfg.wake_margin_px
+        # a grazing view: the ray to the winder far from the camera's vertical
+        ray = poses[:, None, :3] - self._positions[None, :, :]            # (S, C, 3)
+        cos_view = np.abs(ray[..., 2]) / np.maximum(np.linalg.norm(ray, axis=-1), 1e-9)
+        weak = ((must < cfg.weak_margin_px)
+                | (cos_view < math.cos(math.radians(cfg.weak_view_angle_deg))))
+        residual = np.array([self._cams[c].residual_px for c in self.camera_ids])
+        weak |= (residual > cfg.weak_residual_px)[None, :]
+        ready = np.full(len(self.camera_ids), math.inf)
+        active = np.zeros(len(self.camera_ids), dtype=bool)
+        for i, cid in enumerate(self.camera_ids):
+            cam = self._cams[cid]
+            if not cam.enabled or cam.failed_until is not None or cid in suspects:
+                continue
+            active[i] = True
+            ready[i] = (0.0 if cam.first_frame_t is not None
+                        else max(horizons[i] - (t - cam.t_on), 0.0))
+        return {'taus': taus, 'covers': covers, 'sees': sees, 'weak': weak, 'ready': ready,
+                'active': active, 'horizons': horizons}
+
+    def _plan_coverage(self, t: float, suspects: set[int], usable: list[int],
+                       reasons: dict[int, str]) -> None:
+        """Rules 3-5 with ``plan_coverage``: release the cameras the cover does not need
+        (those not delivering first, then the delivering ones, which only confirmed
+        deliverers may replace), then wake what the coverage plan needs now.
+        """
+        cfg = self.config
+        ids = self.camera_ids
+        col = {cid: i for i, cid in enumerate(ids)}
+        plan = self._coverage_inputs(t, suspects)
+        taus, covers, weak = plan['taus'], plan['covers'], plan['weak']
+        active, ready = plan['active'], plan['ready']
+        delivering = np.array([self.delivering(cid, t) for cid in ids])
+        settled = np.array([self._cams[cid].enabled and t - self._cams[cid].t_on >= cfg.min_on_s
+                            and cid not in reasons for cid in ids])
+        # a camera not delivering (waking, or the markers not in view yet) the others make
+        # up for
+        idle = active & settled & ~delivering
+        for i in coverage.redundant(covers, weak, taus, ready, active, idle,
+                                    cfg.min_cameras, cfg.release_lookahead_s):
+            cid = ids[i]
+            self._switch(self._cams[cid], False, t)
+            active[i] = False
+            reasons[cid] = f'camera_{cid:02d} deactivate: not needed for the cover'
+        if cfg.early_release:
+            confirmed = np.array([
+                bool(active[col[c]]) and bool(delivering[col[c]])
+                and self._cams[c].good_since is not None
+                and t - self._cams[c].good_since >= cfg.handover_hold_s for c in ids])
+            candidates = active & settled & delivering
+            pool = confirmed | candidates
+            for i in coverage.redundant(covers, weak, taus, np.where(pool, 0.0, math.inf),
+                                        pool, candidates, cfg.min_cameras,
+                                        cfg.release_lookahead_s):
+                cid = ids[i]
+                cam = self._cams[cid]
+                self._switch(cam, False, t)
+                cam.released = True
+                active[i] = False
+                takers = ', '.join(f'camera_{ids[o]:02d}' for o in np.flatnonzero(pool)
+                                   if o != i and active[o])
+                reasons[cid] = f'camera_{cid:02d} deactivate: handover to {takers}'
+        free = np.array([cid in usable and not self._cams[cid].enabled
+                         and t - self._cams[cid].t_off >= cfg.min_off_s for cid in ids])
+        for i, tau in coverage.plan_wakes(covers, plan['sees'], weak, taus, ready,
+                                          plan['horizons'], active, free, cfg.min_cameras,
+                                          cfg.handover_hold_s):
+            cid = ids[i]
+            cam = self._cams[cid]
+            self._switch(cam, True, t)
+            cam.released = False
+            if tau <= 0.0:
+                self.stats.replacements += 1
+                failed = ', '.join(f'camera_{c:02d}' for c in self.failed()) or 'none'
+                reasons[cid] = (f'camera_{cid:02d} activate: replacement, the cover is short '
+                                f'now (failed: {failed})')
+            else:
+                reasons[cid] = (f'camera_{cid:02d} activate: the cover needs it in '
+                                f'{tau:.2f} s')
 
     # ------------------------------------------------------------------ decide
     def step(self, t: float) -> list[Decision]:
@@ -819,7 +950,9 @@ class CameraScheduler:
             if silent < min(cfg.suspect_frames, cfg.fail_frames) * frame_period - 1e-9:
                 cam.suspect = False
                 continue
-            delivering_frames = t - stall - cam.last_frame_t <= silent
+            # frames came after the last good one (a camera that went silent has its last
+            # frame and its last good frame at the same time)
+            delivering_frames = cam.last_frame_t > max(cam.expect_start, cam.last_good_t)
             if delivering_frames and not self._estimate_confirmed(cid, t):
                 # frames arrive but none matches the prediction, and no other camera's
                 # do either: the estimate is as likely wrong as the camera (a stalled
@@ -850,8 +983,12 @@ class CameraScheduler:
             if self._cams[cid].released and not stays[col[cid]]:
                 self._cams[cid].released = False
 
+        planned = cfg.plan_coverage and cfg.policy == 'footprint'
+        if planned:
+            self._plan_coverage(t, suspects, usable, reasons)
+
         # 3. wake the cameras the target enters
-        for cid in usable:
+        for cid in usable if not planned else ():
             cam = self._cams[cid]
             i = col[cid]
             if (not cam.enabled and not cam.released and enters[i]
@@ -877,7 +1014,7 @@ class CameraScheduler:
             reasons[cid] = f'camera_{cid:02d} deactivate: markers left its {cfg.policy}'
 
         # 5. early release of the outgoing cameras once the incoming ones deliver
-        if cfg.early_release:
+        if cfg.early_release and not planned:
             confirmed = [o for o in ids if delivering[o] and self._cams[o].enabled
                          and will_see[col[o]] and self._cams[o].good_since is not None
                          and t - self._cams[o].good_since >= cfg.handover_hold_s]

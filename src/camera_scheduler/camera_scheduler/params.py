@@ -101,4 +101,20 @@ SCHEDULER_SPECS = (
               'makes way for the next', 's', 0.01, 60.0),
     ParamSpec('search_speed_m_s', _C.search_speed_m_s,
               'speed bound of the winder: the search region grows at it', 'm/s', 0.0, 20.0),
+    ParamSpec('plan_coverage', _C.plan_coverage,
+              'footprint policy: wake only the cameras the coverage plan needs, just in time, '
+              'and sleep those the cover does not need (false: wake every camera the markers '
+              'enter)'),
+    ParamSpec('plan_lookahead_s', _C.plan_lookahead_s,
+              'look-ahead of the coverage plan (at least the longest horizon + '
+              'handover_hold_s and release_lookahead_s)', 's', 0.05, 10.0),
+    ParamSpec('weak_margin_px', _C.weak_margin_px,
+              'coverage plan: a view whose markers are surely less than this inside the image '
+              'is weak (a second camera is woken beside it)', 'px', 0.0, 500.0),
+    ParamSpec('weak_view_angle_deg', _C.weak_view_angle_deg,
+              "coverage plan: a view further than this from the camera's vertical is weak",
+              'deg', 0.0, 90.0),
+    ParamSpec('weak_residual_px', _C.weak_residual_px,
+              'coverage plan: a camera whose good frames lately lie further than this (RMS) '
+              'from the predicted markers has a weak view', 'px', 0.0, 1000.0),
 )

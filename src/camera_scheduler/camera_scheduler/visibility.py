@@ -112,16 +112,24 @@ class FootprintModel:
         inside the image even ``k_sigma`` sigma off their predicted pixel; *may* >= m
         means they can be, within ``k_sigma`` sigma.
         """
+        must, _, may = self.clearance_bands(poses, covariances, k_sigma=k_sigma)
+        return must, may
+
+    def clearance_bands(self, poses: np.ndarray, covariances: np.ndarray | None = None, *,
+                        k_sigma: float = 3.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(S, C) clearances in px with ``k_sigma`` sigma against, none, and ``k_sigma``
+        sigma for the markers: (must, nominal, may); see ``clearances``.
+        """
         pixels, sigma, front = self.project(poses, covariances)
         out = []
-        for k in (k_sigma, -k_sigma):
+        for k in (k_sigma, 0.0, -k_sigma):
             inflate = k * sigma
             low = pixels - inflate
             high = self._size[None, :, None, :] - pixels - inflate
             per_marker = np.minimum(low, high).min(axis=-1)              # (S, C, 3)
             per_marker = np.where(front, per_marker, -np.inf)
             out.append(per_marker.min(axis=-1))
-        return out[0], out[1]
+        return out[0], out[1], out[2]
 
     def visible_markers(self, pose: np.ndarray, camera_id: int, margin_px: float = 0.0
                         ) -> np.ndarray:
@@ -144,17 +152,29 @@ def blobs_match(predicted: np.ndarray, sigma: np.ndarray, blobs: np.ndarray, *,
     Marker m accepts a blob closer than ``gate_px + k_sigma * max(sigma[m])`` px.
     Tries every assignment of three of the K <= 4 blobs (at most 24).
     """
+    return math.isfinite(match_residual(predicted, sigma, blobs, gate_px=gate_px,
+                                        k_sigma=k_sigma))
+
+
+def match_residual(predicted: np.ndarray, sigma: np.ndarray, blobs: np.ndarray, *,
+                   gate_px: float, k_sigma: float = 3.0) -> float:
+    """px: the RMS distance of the best assignment of three distinct blobs to the three
+    predicted markers among those inside the gate of ``blobs_match``; inf when there is none.
+    """
     blobs = np.asarray(blobs, dtype=float).reshape(-1, blobs.shape[-1] if blobs.size else 3)
     if blobs.shape[0] < 3 or not np.all(np.isfinite(predicted)):
-        return False
+        return math.inf
     uv = blobs[:, :2]
     if not np.all(np.isfinite(uv)):
-        return False
+        return math.inf
     dist = np.linalg.norm(uv[None, :, :] - predicted[:, None, :], axis=-1)   # (3, K)
     gate = gate_px + k_sigma * sigma.max(axis=1)                            # (3,)
     ok = dist <= gate[:, None]
-    return any(ok[0, a] and ok[1, b] and ok[2, c]
-               for a, b, c in permutations(range(uv.shape[0]), 3))
+    best = math.inf
+    for a, b, c in permutations(range(uv.shape[0]), 3):
+        if ok[0, a] and ok[1, b] and ok[2, c]:
+            best = min(best, float(dist[0, a] ** 2 + dist[1, b] ** 2 + dist[2, c] ** 2))
+    return math.sqrt(best / 3.0)
 
 
 def pose_on_plane(camera: PinholeCamera, blobs: np.ndarray, plane_z: float,

@@ -47,8 +47,10 @@ class StampCorrector:
     One ``triangulation.sync.CameraClock`` per camera with the synchroniser's defaults
     (``FrameSynchroniser``: 200-frame window, 1 ms jitter guess, 200 ppm drift prior):
     the corrected stamp a + b n of the frame index n averages the delivery jitter away and
-    follows the drift. A camera silent for ``reset_gap_s`` restarts its fit; a stamp not
-    after the camera's last one, or whose index the model has already used, is refused.
+    follows the drift; the frames are numbered by ``CameraClock.observe`` (in-order link:
+    late frames, lost ones and queues told apart), and the sigma returned holds the spread
+    of the numberings still open. A camera silent for ``reset_gap_s`` restarts its fit; a
+    stamp before the camera's last one is refused (an equal one came queued behind it).
     """
 
     def __init__(self, camera_ids, *, period_s: float = 0.01, clock_window: float = 200.0,
@@ -68,18 +70,14 @@ class StampCorrector:
     def correct(self, camera_id: int, stamp: float) -> tuple[float, float] | None:
         """(corrected capture time s, its sigma s) of a frame stamped ``stamp`` s, or None."""
         clock = self._clocks[camera_id]
-        if stamp <= self._last[camera_id]:
+        if stamp < self._last[camera_id]:
             self.refused += 1
             return None
         if stamp - self._last[camera_id] > self.reset_gap_s:
             clock.reset()
-        index = clock.index_of(stamp)
-        if clock.count and index <= clock.index:
-            self.refused += 1
-            return None
         self._last[camera_id] = stamp
-        corrected, _ = clock.update(index, stamp)
-        return corrected, clock.timing_sigma()
+        _, corrected, _ = clock.observe(stamp)
+        return corrected, math.hypot(clock.timing_sigma(), clock.index_sigma)
 
 
 class PixelOffsetTracker:
@@ -257,6 +255,7 @@ class PixelFront:
                                         jitter_guess_s=cfg.jitter_guess_s,
                                         drift_prior_ppm=cfg.drift_prior_ppm,
                                         reset_gap_s=cfg.reset_gap_s)
+        self._last_frame: dict[int, tuple[float, np.ndarray]] = {}
         self.offsets = (PixelOffsetTracker(site, ekf.pixel.pixel_sigma_px,
                                            pair_window_s=cfg.pair_window_s,
                                            prior_sigma_s=cfg.offset_prior_sigma_s,
@@ -291,10 +290,16 @@ class PixelFront:
             if stamp < receive_time - self.config.max_age_s:
                 c['stale_stamp'] += 1
                 return math.nan, ''
+        blobs = np.asarray(blobs, dtype=float)
+        last = self._last_frame.get(camera_id)
+        if last is not None and last[0] == stamp and np.array_equal(last[1], blobs):
+            c['stamp_order'] += 1           # the same frame again
+            return math.nan, ''
         fixed = self.corrector.correct(camera_id, stamp)
         if fixed is None:
             c['stamp_order'] += 1
             return math.nan, ''
+        self._last_frame[camera_id] = (stamp, blobs)
         t, sigma = fixed
         if self.offsets is not None:
             e, e_sigma = self.offsets.offset(camera_id)

@@ -25,10 +25,11 @@ from t = 0), the drivers' wake-up time reports (the scheduler measures the wake-
 itself), and the odometry's velocity covariance is the state's over (vx, vy, w) instead of the
 twist covariance rotated back to ``map`` (no theta term).
 
-``kill_in_pair_after_s``: the first decision step at or after that time at which exactly two
-cameras are awake and both have delivered a good frame for at least ``KILL_HOLD_S``, the one of
-the two woken last dies: its frames that arrive from then on are discarded (as the sim's
-``die`` event: no frame, in-flight ones lost).
+``kill_after_s``: at the first decision step at or after that time at which exactly
+``kill_awake`` cameras (2: "one of a pair", 1: "the only one") are awake and all have
+delivered a good frame for at least ``KILL_HOLD_S``, the one of them woken last dies: its
+frames that arrive from then on are discarded (as the sim's ``die`` event: no frame, in-flight
+ones lost).
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ from lsvls_core.rig import Site
 STEP_S = 0.002
 #: Indices of x, y and theta in the EKF state.
 XY_THETA = [0, 1, THETA]
-#: A camera must have delivered this long before ``kill_in_pair_after_s`` may kill it, s.
+#: A camera must have delivered this long before ``kill_after_s`` may kill it, s.
 KILL_HOLD_S = 0.3
 
 
@@ -67,16 +68,21 @@ class NodeRates:
     decision_rate_hz: float
 
 
-def node_rates(params_dir: Path | None = None) -> NodeRates:
-    """The timing rules from params/ekf_tracker.yaml, ekf_tuned.yaml, camera_scheduler.yaml."""
+def node_rates(params_dir: Path | None = None,
+               extra: dict[str, tuple[str, ...]] | None = None) -> NodeRates:
+    """The timing rules from params/ekf_tracker.yaml, ekf_tuned.yaml, camera_scheduler.yaml;
+    ``extra``: {node name: (params file, ...)} read after them (``--params-file NODE=FILE``).
+    """
     from lsvls_bringup.core_configs import ekf_parameters
     from lsvls_bringup.graph import node_parameters
     from lsvls_core.paths import params_dir as default_params_dir
 
     params_dir = params_dir or default_params_dir()
-    values = ekf_parameters('tuned', params_dir)
-    values['decision_rate_hz'] = node_parameters('camera_scheduler',
-                                                 params_dir)['decision_rate_hz']
+    extra = extra or {}
+    values = ekf_parameters('tuned', params_dir, extra.get('ekf_tracker', ()))
+    values['decision_rate_hz'] = node_parameters(
+        'camera_scheduler', params_dir,
+        extra_params_files=extra.get('camera_scheduler', ()))['decision_rate_hz']
     return NodeRates(**{f.name: float(values[f.name]) for f in fields(NodeRates)})
 
 
@@ -90,7 +96,7 @@ class ClosedLoopRun:
     from_measurement : (N,) bool, published at an accepted measurement (else prediction only)
     counters : sync_*, tri_*, ekf_* and sched_* counters
     awake_s : (K, 3) decision times (s), awake and delivering camera counts
-    killed : (camera id, time s) of the ``kill_in_pair_after_s`` camera, or None
+    killed : (camera id, time s) of the ``kill_after_s`` camera, or None
     cpu_s : process CPU time of the run, s
     duration_s : length of the run, s
     """
@@ -117,7 +123,7 @@ def _estimate(t: float, mean: np.ndarray, cov: np.ndarray) -> WinderEstimate:
 
 def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, sim_params, *,
                     duration_s: float, seed: int, rates: NodeRates | None = None,
-                    kill_in_pair_after_s: float | None = None,
+                    kill_after_s: float | None = None, kill_awake: int = 2,
                     pixels: tuple | None = None, sync_cfg=None,
                     tri_cfg=None) -> ClosedLoopRun:
     """One run of ``duration_s`` s (see the module doc); ``sim_params``: a ``SimParams``.
@@ -205,8 +211,8 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
                 sync.set_camera_awake(d.camera_id, d.enabled)
         on = sched.awake()
         awake_log.append((now, len(on), sum(sched.delivering(c, now) for c in on)))
-        if killed is None and kill_in_pair_after_s is not None and now >= kill_in_pair_after_s \
-                and len(on) == 2 and all(sched.delivering(c, now) for c in on) \
+        if killed is None and kill_after_s is not None and now >= kill_after_s \
+                and len(on) == kill_awake and all(sched.delivering(c, now) for c in on) \
                 and all(now - woken_at[c] >= KILL_HOLD_S + sched.wake_up_time(c) for c in on):
             killed = (max(on, key=lambda c: woken_at[c]), now)
     counters = pipeline_counters(sync, tri, ekf)

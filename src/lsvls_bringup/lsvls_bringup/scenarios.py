@@ -90,15 +90,16 @@ GOALS = (
 class Scenario:
     """A named condition: ``sim`` overrides of ``SimParams`` (on the shipped model,
     ``SimParams()``, or with ``realistic_base`` on it with the ``REALISTIC`` values), the
-    route speed ``speed_mps`` (m/s; None = the rig's), and ``kill_in_pair_after_s`` (s; see
-    ``closed_loop``).
+    route speed ``speed_mps`` (m/s; None = the rig's), and ``kill_after_s`` (s) with
+    ``kill_awake`` (see ``closed_loop``).
     """
 
     name: str
     summary: str
     sim: dict[str, Any] = field(default_factory=dict)
     speed_mps: float | None = None
-    kill_in_pair_after_s: float | None = None
+    kill_after_s: float | None = None
+    kill_awake: int = 2
     realistic_base: bool = False
 
     def sim_params(self, base=None):
@@ -160,7 +161,9 @@ def full_suite(camera_ids: tuple[int, ...] = tuple(range(1, 17))) -> list[Scenar
     out += [Scenario(f'dead_{cid:02d}', f'camera {cid} dead for the whole run',
                      {'camera_events': _die(cid)}) for cid in camera_ids]
     out += [Scenario('dies_in_pair', 'after 8 s, the camera woken last dies while it is one '
-                     'of only two awake', kill_in_pair_after_s=8.0)]
+                     'of only two awake', kill_after_s=8.0),
+            Scenario('dies_alone', 'after 8 s, a camera dies while it is the only one awake',
+                     kill_after_s=8.0, kill_awake=1)]
     out += [Scenario(f'speed_{v:.2f}', f'lap speed {v:.2f} m/s', speed_mps=v)
             for v in (0.35, 0.5, 1.0)]
     out += [Scenario('realistic', 'every realistic value of docs/wiimote_driver.md (noise '
@@ -285,10 +288,11 @@ def causes(counters: dict[str, int]) -> dict[str, float]:
 _WORKER: dict[str, Any] = {}
 
 
-def _setup(mode: str | None = None) -> None:
+def _setup(mode: str | None = None, extra: dict[str, tuple[str, ...]] | None = None) -> None:
     """The worker's site and configurations from the params files; ``mode``: the EKF's
     ``measurement_mode`` instead of the files' one (``markers`` runs the triangulated
-    chain, ``pixels`` the pixel front end).
+    chain, ``pixels`` the pixel front end); ``extra``: {node name: (params file, ...)} read
+    after the shipped ones, as the main job's ``--params-file NODE=FILE``.
     """
     from ekf_tracker.params import config_from_params, pixel_configs
     from lsvls_bringup.closed_loop import node_rates
@@ -302,17 +306,22 @@ def _setup(mode: str | None = None) -> None:
     from lsvls_core.paths import default_rig_file, params_dir
     from lsvls_core.rig import load_site
 
+    extra = dict(extra or {})
     site = load_site(default_rig_file())
-    values = ekf_parameters('tuned', params_dir())
+    values = ekf_parameters('tuned', params_dir(), extra.get('ekf_tracker', ()))
     values['measurement_mode'] = mode = mode or values['measurement_mode']
     if mode not in ('markers', 'pixels'):
         raise ValueError(f'scenarios: measurement mode must be markers or pixels, got {mode!r}')
     _WORKER.clear()
-    _WORKER.update(site=site, mode=mode, ekf=config_from_params(values, site.markers),
+    _WORKER.update(site=site, mode=mode, extra=extra,
+                   ekf=config_from_params(values, site.markers),
                    pixels=pixel_configs(values, site) if mode == 'pixels' else None,
-                   sched=scheduler_config(params_dir()), rates=node_rates(params_dir()),
-                   sync=sync_config(params_dir()), tri=triangulator_config(params_dir()),
-                   sim=core_configs_sim_params(site, params_dir()))
+                   sched=scheduler_config(params_dir(), extra.get('camera_scheduler', ())),
+                   rates=node_rates(params_dir(), extra),
+                   sync=sync_config(params_dir(), extra.get('frame_sync', ())),
+                   tri=triangulator_config(params_dir(), extra.get('triangulator', ())),
+                   sim=core_configs_sim_params(site, params_dir(),
+                                               extra.get('wiimote_driver', ())))
 
 
 def run_scenario(scenario: Scenario, duration_s: float, seed: int = SEED) -> dict[str, Any]:
@@ -330,7 +339,8 @@ def run_scenario(scenario: Scenario, duration_s: float, seed: int = SEED) -> dic
     run = run_closed_loop(site, _WORKER['ekf'], _WORKER['sched'],
                           scenario.sim_params(_WORKER['sim']),
                           duration_s=duration_s, seed=seed, rates=_WORKER['rates'],
-                          kill_in_pair_after_s=scenario.kill_in_pair_after_s,
+                          kill_after_s=scenario.kill_after_s,
+                          kill_awake=scenario.kill_awake,
                           pixels=_WORKER['pixels'], sync_cfg=_WORKER['sync'],
                           tri_cfg=_WORKER['tri'])
     metrics = score_run(run, site.route)
@@ -374,19 +384,22 @@ def _floats(value: Any) -> Any:
     return value
 
 
-def _run_one(args: tuple[Scenario, float, int, str | None]) -> dict[str, Any]:
-    scenario, duration_s, seed, mode = args
-    if not _WORKER or (mode is not None and _WORKER['mode'] != mode):
-        _setup(mode)
+def _run_one(args: tuple[Scenario, float, int, str | None, dict]) -> dict[str, Any]:
+    scenario, duration_s, seed, mode, extra = args
+    if (not _WORKER or (mode is not None and _WORKER['mode'] != mode)
+            or _WORKER['extra'] != extra):
+        _setup(mode, extra)
     return run_scenario(scenario, duration_s, seed)
 
 
 def run_suite(scenarios: list[Scenario], duration_s: float, *, seed: int = SEED,
-              workers: int = 1, progress=None, mode: str | None = None) -> list[dict[str, Any]]:
+              workers: int = 1, progress=None, mode: str | None = None,
+              extra: dict[str, tuple[str, ...]] | None = None) -> list[dict[str, Any]]:
     """Every scenario, in order, on ``workers`` processes (at most 2 on this machine);
-    ``mode``: the EKF's measurement mode instead of the params files' one.
+    ``mode``: the EKF's measurement mode instead of the params files' one; ``extra``:
+    {node name: (params file, ...)} read after the shipped ones.
     """
-    jobs = [(s, duration_s, seed, mode) for s in scenarios]
+    jobs = [(s, duration_s, seed, mode, dict(extra or {})) for s in scenarios]
     if workers <= 1:
         out = []
         for job in jobs:
@@ -497,6 +510,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seed', type=int, default=SEED)
     parser.add_argument('--mode', choices=('markers', 'pixels'), default=None,
                         help="the EKF's measurement_mode (default: params/ekf_tracker.yaml's)")
+    parser.add_argument('--params-file', action='append', default=[], metavar='NODE=FILE',
+                        help='a params file read after the shipped ones for node NODE (as '
+                             "the main job's); repeatable")
     parser.add_argument('--md', type=Path, default=None, help='markdown file to update')
     parser.add_argument('--json', type=Path, default=None, help='JSON file to write')
     parser.add_argument('--from-json', type=Path, default=None,
@@ -509,6 +525,13 @@ def main(argv: list[str] | None = None) -> int:
             write_markdown(args.md, generated_section(results, doc['command'], doc['wall_s'],
                                                       doc['workers']))
         return 0
+    from lsvls_bringup.bringup import parse_params_overrides
+
+    try:
+        extra = parse_params_overrides(args.params_file)
+    except ValueError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
     scenarios = short_suite() if args.short else full_suite()
     if args.only:
         names = {n.strip() for n in args.only.split(',') if n.strip()}
@@ -527,7 +550,7 @@ def main(argv: list[str] | None = None) -> int:
               f'gap {m["gap_ms"]:5.0f} ms  shift {m["shift_ms"]:+6.1f} ms  goals '
               f'{sum(r["goals"].values())}/{len(GOALS)}  ({r["cpu_s"]:.1f} s CPU)', flush=True)
     results = run_suite(scenarios, duration, seed=args.seed, workers=workers,
-                        progress=progress, mode=args.mode)
+                        progress=progress, mode=args.mode, extra=extra)
     wall = time.monotonic() - start
     command = 'python -m lsvls_bringup.scenarios ' + ' '.join(argv if argv is not None
                                                                else sys.argv[1:])

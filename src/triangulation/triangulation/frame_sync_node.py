@@ -36,7 +36,7 @@ NODE_NAME = 'frame_sync'
 #: counters that mean input was dropped (warned about, throttled)
 DROP_KEYS = ('unknown_camera', 'bad_stamp', 'future_stamp', 'stale_stamp',
              'non_monotonic_stamp', 'malformed_frame', 'too_many_blobs', 'invalid_frames',
-             'index_collision', 'frame_id_mismatch', 'camera_not_in_rig', 'unknown_camera_id')
+             'frame_id_mismatch', 'camera_not_in_rig', 'unknown_camera_id')
 
 
 class FrameSyncNode(Node):

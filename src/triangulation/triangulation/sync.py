@@ -126,6 +126,32 @@ class _Frame:
     rows: list   # the blobs as Python rows: the interpolation works on them
 
 
+#: ``CameraClock.observe``'s model of the link: a frame is late beyond the jitter (a stall)
+#: with this probability, by an exponential delay of this mean (s); frames are lost in runs
+#: (each lost frame after the first costs this much: a run continues with p = 0.9).
+LATE_PROB = 0.01
+LATE_SCALE_S = 0.1
+LOSS_RUN_COST = -math.log(0.9)
+#: ``CameraClock.loss_prob`` is learnt over about 1 / LOSS_GAIN frame slots, and kept above
+#: MIN_LOSS_PROB.
+LOSS_GAIN = 0.005
+MIN_LOSS_PROB = 0.002
+#: A model with fewer frames than this starts again at a queued frame (``observe``).
+YOUNG_FRAMES = 8
+#: Residuals beyond this many sigma teach the jitter estimate as if they were at it.
+JITTER_CLIP = 2.5
+#: A stamp less than this fraction of a frame period after the previous one of the same
+#: camera came queued behind it (``CameraClock.observe``).
+QUEUE_GAP = 0.1
+
+
+def _neg_log_phi(z: float) -> float:
+    """-log of the standard normal distribution function at ``z``."""
+    if z < -30.0:
+        return 0.5 * z * z + math.log(-z * math.sqrt(2.0 * math.pi))
+    return -math.log(0.5 * math.erfc(-z / math.sqrt(2.0)))
+
+
 class CameraClock:
     """Online clock model ``t(n) = a + b n`` of one free-running camera.
 
@@ -137,8 +163,16 @@ class CameraClock:
 
     def __init__(self, period: float = NOMINAL_PERIOD_S, *, forgetting: float = 0.995,
                  prior_weight: float = 2.5e5, jitter_guess: float = 1e-3,
-                 outlier_sigma: float = 4.0, min_outlier_gate: float = 1.5e-3) -> None:
+                 outlier_sigma: float = 4.0, min_outlier_gate: float = 1.5e-3,
+                 loss_prob: float = 0.02, commit_delay: int = 4) -> None:
         self.period = period
+        self.loss_prob = loss_prob
+        self.commit_delay = commit_delay
+        self._pending: deque[tuple[float, bool]] = deque()   # (stamp s, came queued)
+        self._last_stamp = -math.inf
+        self._queue_run = 0
+        self.index_sigma = 0.0
+        self.newest_index = -1                # index ``observe`` gave the newest frame
         self.forgetting = forgetting
         self.prior_weight = prior_weight
         self.outlier_sigma = outlier_sigma
@@ -148,6 +182,8 @@ class CameraClock:
 
     def reset(self) -> None:
         """Forget everything (new segment: the camera restarted or was silent)."""
+        self._pending.clear()
+        self._queue_run = 0
         self.count = 0
         self.index = -1
         self.t_ref = 0.0
@@ -172,10 +208,126 @@ class CameraClock:
         return self.t_ref + self._a + self._b * (index - self.index)
 
     def index_of(self, stamp: float) -> int:
-        """Frame index of a new stamp (rounded from the model)."""
+        """Frame index of a new stamp (rounded from the model; ``observe`` numbers the
+        frames of an in-order link better).
+        """
         if self.count == 0:
             return 0
         return self.index + int(round((stamp - self.predict(self.index)) / self._b))
+
+    def observe(self, stamp: float) -> tuple[int, float, bool]:
+        """Add the next frame of a link that delivers in order, stamped ``stamp`` s (not
+        before the previous one); returns (its frame index, its corrected capture time s,
+        whether its stamp is an outlier of the model).
+
+        The frames' indices are the most likely numbering of the last ``commit_delay``
+        stamps together (Viterbi over the skips: each stamp's residual from the model ~
+        N(0, jitter), each frame lost in between with probability ``loss_prob``): one stamp
+        alone cannot tell a late frame from a lost one once the jitter nears the period,
+        the ones behind it can (a late frame's successor is on time, a lost frame's is not).
+        A stamp is committed to the fit ``commit_delay`` frames later, with the index the
+        frames since have settled; the newest frame's corrected time is the model at its
+        most likely index, and ``index_sigma`` (s) the spread of its time over the
+        numberings the stamps leave open (a frame after a long silence: late or after lost
+        ones; 0 when one numbering is certain).
+        """
+        self.index_sigma = 0.0
+        if self.count == 0:
+            self._pending.clear()
+            self._last_stamp = stamp
+            self.newest_index = 0
+            corrected, outlier = self.update(0, stamp)
+            return 0, corrected, outlier
+        queued = stamp - self._last_stamp < QUEUE_GAP * self._b
+        if queued and self.count + len(self._pending) < YOUNG_FRAMES:
+            # a queue while the model is young: the newest frame of it is the one nearest
+            # its stamp (the earlier ones waited), so the model starts again from it
+            self.reset()
+            return self.observe(stamp)
+        self._last_stamp = stamp
+        self._queue_run = self._queue_run + 1 if queued else 0
+        self._pending.append((stamp, queued))
+        path = self._best_path()
+        # frames lost inside a queue leave no trace in the stamps: the k-th queued frame in
+        # a row is off by a Poisson count of lost frames (variance k loss_prob periods^2)
+        self.index_sigma = math.hypot(self.index_sigma,
+                                      self._b * math.sqrt(self.loss_prob * self._queue_run))
+        while len(self._pending) > self.commit_delay:
+            first, was_queued = self._pending.popleft()
+            index = path.pop(0)
+            self._learn_loss(index - self.index - 1)
+            self.update(index, first, learn=not was_queued)
+        index = self.newest_index = path[-1]
+        corrected = self.predict(index)
+        gate = max(self.outlier_sigma * math.sqrt(self.jitter_var), self.min_outlier_gate)
+        if corrected > stamp + gate:
+            # a frame is not captured after it arrived: the numbering ran ahead
+            self.index_sigma = max(self.index_sigma, corrected - stamp)
+            return index, stamp, True
+        return index, corrected, abs(stamp - corrected) > gate
+
+    def _learn_loss(self, skipped: int) -> None:
+        """Teach ``loss_prob`` the frames lost before a committed one: a running share of the
+        frame slots (about the last 200) that were lost, at least ``MIN_LOSS_PROB``.
+        """
+        slots = skipped + 1
+        keep = (1.0 - LOSS_GAIN) ** slots
+        self.loss_prob = max(keep * self.loss_prob + (1.0 - keep) * skipped / slots,
+                             MIN_LOSS_PROB)
+
+    def _best_path(self) -> list[int]:
+        """Most likely indices of the pending stamps (see ``observe``)."""
+        sigma = math.sqrt(max(self.jitter_var, 1e-10))
+        loss_start = -math.log(min(max(self.loss_prob, 1e-9), 0.5))
+        late = -math.log(LATE_PROB)
+        t0 = self.predict(self.index)
+        costs: dict[int, float] = {self.index: 0.0}
+        back: list[dict[int, int]] = []
+        for stamp, queued in self._pending:
+            low = min(costs) + 1
+            centre = self.index + int(round((stamp - t0) / self._b))
+            # a frame right behind the previous one waited for it (in-order link): its
+            # own delay was at most the wait, P = Phi(residual / sigma); else the
+            # residual's density
+            layer: dict[int, float] = {}
+            links: dict[int, int] = {}
+            # the next indices (a late frame) and those about the model's (lost frames)
+            for n in sorted(set(range(low, low + 4))
+                            | set(range(max(centre - 3, low), centre + 4))):
+                residual = stamp - self.predict(n)
+                z = residual / sigma
+                if queued:
+                    fit = _neg_log_phi(z)
+                elif z > 0.0:
+                    # the link's delay has a long right tail (stalls): a late frame
+                    fit = min(0.5 * z * z, late + residual / LATE_SCALE_S)
+                else:
+                    fit = 0.5 * z * z
+                best_prev, best = None, math.inf
+                for prev, cost in costs.items():
+                    if prev < n:
+                        skipped = n - prev - 1
+                        total = cost + (loss_start + (skipped - 1) * LOSS_RUN_COST
+                                        if skipped else 0.0)
+                        if total < best:
+                            best_prev, best = prev, total
+                if best_prev is not None:
+                    layer[n] = best + fit
+                    links[n] = best_prev
+            costs = layer
+            back.append(links)
+        n = min(costs, key=costs.get)
+        # the spread of the newest frame's time over the numberings still in the running
+        t_best, best = self.predict(n), costs[n]
+        spread = sum(math.exp(best - c) * (self.predict(m) - t_best) ** 2
+                     for m, c in costs.items() if c - best < 20.0)
+        total = sum(math.exp(best - c) for c in costs.values() if c - best < 20.0)
+        self.index_sigma = math.sqrt(spread / total)
+        path = [n]
+        for links in reversed(back[1:]):
+            n = links[n]
+            path.append(n)
+        return path[::-1]
 
     def timing_sigma(self) -> float:
         """Standard error (s) of the corrected stamp of the newest frame."""
@@ -186,8 +338,11 @@ class CameraClock:
             return math.sqrt(self.jitter_var)
         return math.sqrt(self.jitter_var * (self._snn + self.prior_weight) / det)
 
-    def update(self, index: int, stamp: float) -> tuple[float, bool]:
-        """Add frame ``index`` stamped ``stamp``; returns (corrected stamp, was_outlier)."""
+    def update(self, index: int, stamp: float, learn: bool = True) -> tuple[float, bool]:
+        """Add frame ``index`` stamped ``stamp``; returns (corrected stamp, was_outlier).
+        ``learn``: its residual teaches the jitter (not for a frame that came queued behind
+        another: its delay is the wait, not the link's jitter).
+        """
         if self.count == 0:
             self.index = index
             self.t_ref = stamp
@@ -210,12 +365,15 @@ class CameraClock:
         self.index, self.t_ref = index, stamp
         gate = max(self.outlier_sigma * math.sqrt(self.jitter_var), self.min_outlier_gate)
         outlier = abs(residual) > gate and self.count >= 3
+        if self.count > 3 and learn:
+            # every residual, clipped at 2.5 sigma, teaches the jitter (an outlier too: a
+            # jitter larger than the guess would otherwise never be learnt)
+            clip = JITTER_CLIP ** 2 * self.jitter_var
+            self.jitter_var += (min(residual * residual, clip) - self.jitter_var) * 0.02
         if not outlier:
             # the new point sits at (n_rel, t_rel) = (0, 0): only the weight grows
             self._w += 1.0
             self.count += 1
-            if self.count > 3:
-                self.jitter_var += (residual * residual - self.jitter_var) * 0.02
         rho = self.prior_weight
         m00, m01, m11 = self._w, self._sn, self._snn + rho
         det = m00 * m11 - m01 * m01
@@ -529,7 +687,7 @@ class FrameSynchroniser:
 
     def _accept(self, state: _CameraState, camera_id: int, stamp: float,
                 blobs: np.ndarray) -> list[FrameSet]:
-        if stamp <= state.last_raw:
+        if stamp < state.last_raw:
             self.counters['non_monotonic_stamp'] += 1
             return []
         cleaned = self._clean_blobs(blobs)
@@ -542,15 +700,14 @@ class FrameSynchroniser:
                 self.counters['clock_resets'] += 1
             clock.reset()
             state.frames.clear()
-        index = clock.index_of(stamp)
-        if clock.count and index <= clock.index:
-            self.counters['index_collision'] += 1
-            return []
-        if clock.count:
-            lost = index - clock.index - 1
-            if lost > 0:
-                self.counters['lost_frames'] += lost
-        corrected, outlier = clock.update(index, stamp)
+        newest = state.frames[-1].index if state.frames else None
+        index, corrected, outlier = clock.observe(stamp)
+        if newest is not None and index <= newest:
+            # the numbering of the frames held was revised (a queue or a loss placed
+            # differently): the held frames are not interpolated across
+            state.frames.clear()
+        elif newest is not None and index - newest > 1:
+            self.counters['lost_frames'] += index - newest - 1
         if outlier:
             self.counters['stamp_outliers'] += 1
         t = corrected if self.compensate else stamp
