@@ -103,7 +103,7 @@ camera_scheduler:
     plan_coverage: false
     # look-ahead of the coverage plan (at least the longest horizon + handover_hold_s and
     # release_lookahead_s) [s], range [0.05, 10.0]
-    plan_lookahead_s: 2.0
+    plan_lookahead_s: 1.2
     # coverage plan: a view whose markers are surely less than this inside the image is weak (a
     # second camera is woken beside it) [px], range [0.0, 500.0]
     weak_margin_px: 40.0

@@ -134,6 +134,9 @@ _DISC_WEIGHTS = np.exp(-2.0 * np.sum(_DISC ** 2, axis=1))
 _DISC_WEIGHTS /= _DISC_WEIGHTS.sum()
 #: radius (m) about a find in which the cameras that see the same place are looked for
 _PLACE_RADIUS_M = 0.3
+#: px: the coverage plan tests a camera in full only when the markers come within this of
+#: its image at some sample of the look-ahead (on the predicted pose)
+CULL_PX = 300.0
 #: gain of each camera's running mean of its good frames' blob residual (about 20 frames)
 _RESIDUAL_GAIN = 0.05
 
@@ -204,7 +207,7 @@ class SchedulerConfig:
     search_dwell_s: float = 1.0
     search_speed_m_s: float = 1.0
     plan_coverage: bool = False
-    plan_lookahead_s: float = 2.0
+    plan_lookahead_s: float = 1.2
     weak_margin_px: float = 40.0
     weak_view_angle_deg: float = 60.0
     weak_residual_px: float = 5.0
@@ -545,7 +548,18 @@ class CameraScheduler:
         poses, covs = predict_trajectory(est, taus + (t - est.t),
                                          accel_sigma_mps2=cfg.accel_sigma_mps2,
                                          yaw_accel_sigma_rad_s2=cfg.yaw_accel_sigma_rad_s2)
-        must, nominal, _ = self.model.clearance_bands(poses, covs, k_sigma=cfg.k_sigma)
+        # only the cameras the markers come near (nominal clearance above -CULL_PX at every
+        # fourth sample, or enabled) get the full test with the covariance
+        c_all = len(self.camera_ids)
+        rough = self.model.clearance(poses[::4])                              # (S/4, C)
+        near = [i for i in range(c_all) if rough[:, i].max() > -CULL_PX
+                or self._cams[self.camera_ids[i]].enabled]
+        must = np.full((len(taus), c_all), -np.inf)
+        nominal = np.full((len(taus), c_all), -np.inf)
+        if near:
+            m, nom, _ = self.model.clearance_bands(poses, covs, k_sigma=cfg.k_sigma,
+                                                   columns=near)
+            must[:, near], nominal[:, near] = m, nom
         covers = must >= cfg.sleep_margin_px
         sees = nominal >= cfg.wake_margin_px
         # a grazing view: the ray to the winder far from the camera's vertical

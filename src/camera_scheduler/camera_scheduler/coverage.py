@@ -35,12 +35,13 @@ def run_lengths(mask: np.ndarray) -> np.ndarray:
     """(S, C) int: for each sample, how many consecutive samples from it (itself included)
     are True in ``mask`` (S, C).
     """
-    out = np.zeros(mask.shape, dtype=int)
-    run = np.zeros(mask.shape[1], dtype=int)
-    for k in range(mask.shape[0] - 1, -1, -1):
-        run = np.where(mask[k], run + 1, 0)
-        out[k] = run
-    return out
+    mask = np.asarray(mask, dtype=bool)
+    n = mask.shape[0]
+    index = np.arange(n)[:, None]
+    # the first False at or after each sample (n when none): the run ends there
+    stop = np.where(mask, n, index)
+    stop = np.minimum.accumulate(stop[::-1], axis=0)[::-1]
+    return stop - index
 
 
 def covered_counts(covers: np.ndarray, weak: np.ndarray, taus: np.ndarray,

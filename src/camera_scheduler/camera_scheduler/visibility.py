@@ -116,16 +116,19 @@ class FootprintModel:
         return must, may
 
     def clearance_bands(self, poses: np.ndarray, covariances: np.ndarray | None = None, *,
-                        k_sigma: float = 3.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                        k_sigma: float = 3.0, columns: list[int] | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(S, C) clearances in px with ``k_sigma`` sigma against, none, and ``k_sigma``
-        sigma for the markers: (must, nominal, may); see ``clearances``.
+        sigma for the markers: (must, nominal, may); see ``clearances``. ``columns``
+        restricts C to those camera columns, in that order.
         """
-        pixels, sigma, front = self.project(poses, covariances)
+        pixels, sigma, front = self.project(poses, covariances, columns)
+        size = self._size if columns is None else self._size[list(columns)]
         out = []
         for k in (k_sigma, 0.0, -k_sigma):
             inflate = k * sigma
             low = pixels - inflate
-            high = self._size[None, :, None, :] - pixels - inflate
+            high = size[None, :, None, :] - pixels - inflate
             per_marker = np.minimum(low, high).min(axis=-1)              # (S, C, 3)
             per_marker = np.where(front, per_marker, -np.inf)
             out.append(per_marker.min(axis=-1))
