@@ -132,10 +132,10 @@ class _Frame:
 LATE_PROB = 0.01
 LATE_SCALE_S = 0.1
 LOSS_RUN_COST = -math.log(0.9)
-#: ``CameraClock.loss_prob`` is learnt over about 1 / LOSS_GAIN frame slots, and kept above
-#: MIN_LOSS_PROB.
+#: ``CameraClock.loss_prob`` is learnt over about 1 / LOSS_GAIN frames, and kept at least
+#: MIN_LOSS_PROB (the default prior).
 LOSS_GAIN = 0.005
-MIN_LOSS_PROB = 0.002
+MIN_LOSS_PROB = 0.02
 #: A model with fewer frames than this starts again at a queued frame (``observe``).
 YOUNG_FRAMES = 8
 #: Residuals beyond this many sigma teach the jitter estimate as if they were at it.
@@ -267,13 +267,14 @@ class CameraClock:
         return index, corrected, abs(stamp - corrected) > gate
 
     def _learn_loss(self, skipped: int) -> None:
-        """Teach ``loss_prob`` the frames lost before a committed one: a running share of the
-        frame slots (about the last 200) that were lost, at least ``MIN_LOSS_PROB``.
+        """Teach ``loss_prob`` whether frames were lost before a committed one: the running
+        share (about the last 1 / LOSS_GAIN frames) of frames that a run of lost frames came
+        before -- the chance a run starts, which is what the Viterbi's first lost frame costs;
+        a long burst is one run -- at least ``MIN_LOSS_PROB`` (the prior: learning a rarer
+        loss than that makes a late frame look lost less often than it is, measured worse).
         """
-        slots = skipped + 1
-        keep = (1.0 - LOSS_GAIN) ** slots
-        self.loss_prob = max(keep * self.loss_prob + (1.0 - keep) * skipped / slots,
-                             MIN_LOSS_PROB)
+        self.loss_prob += LOSS_GAIN * (float(skipped > 0) - self.loss_prob)
+        self.loss_prob = max(self.loss_prob, MIN_LOSS_PROB)
 
     def _best_path(self) -> list[int]:
         """Most likely indices of the pending stamps (see ``observe``)."""
