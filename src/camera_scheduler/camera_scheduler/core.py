@@ -326,7 +326,6 @@ class CameraScheduler:
         self._start_sigma = float(initial_sigma_m)
         self._start_time = float(start_time)
         self._stepped = False
-        self._residuals: list[float] = []
 
     # ------------------------------------------------------------------ inputs
     def update_estimate(self, estimate: WinderEstimate) -> bool:
@@ -378,8 +377,8 @@ class CameraScheduler:
         Returns whether each is good.
         """
         checked = [self._checked_frame(*frame) for frame in frames]
-        good = self._frames_good(checked)
-        for item, ok, residual in zip(checked, good, self._residuals):
+        good, residuals = self._frames_good(checked)
+        for item, ok, residual in zip(checked, good, residuals):
             if item is not None:
                 self._register_frame(*item, ok)
                 if ok and math.isfinite(residual):
@@ -410,17 +409,19 @@ class CameraScheduler:
         return camera_id, float(t), blobs, float(arrival)
 
     def _frames_good(self, checked: list[tuple[int, float, np.ndarray, float] | None]
-                     ) -> list[bool]:
-        """Good = >= 3 blobs and, with an estimate (not searching), three of them within the
-        gate of the markers predicted at the frame's capture time, in its camera.
+                     ) -> tuple[list[bool], list[float]]:
+        """(good, residual px) per frame. Good = >= 3 blobs and, with an estimate (not
+        searching), three of them within the gate of the markers predicted at the frame's
+        capture time, in its camera; the residual is that match's (``match_residual``), NaN
+        where no prediction was matched.
         """
         good = [item is not None and item[2].shape[0] >= 3 for item in checked]
-        self._residuals = [math.nan] * len(checked)
+        residuals = [math.nan] * len(checked)
         if self.estimate is None or self._searching:
-            return good            # searching: no prediction to check the blobs against
+            return good, residuals  # searching: no prediction to check the blobs against
         todo = [i for i, ok in enumerate(good) if ok]
         if not todo:
-            return good
+            return good, residuals
         cfg = self.config
         taus = np.array([checked[i][1] - self.estimate.t for i in todo])
         poses, covs = predict_trajectory(self.estimate, taus,
@@ -433,8 +434,8 @@ class CameraScheduler:
             residual = match_residual(pixels[row, col], sigma[row, col], checked[i][2],
                                       gate_px=cfg.blob_gate_px, k_sigma=cfg.k_sigma)
             good[i] = math.isfinite(residual)
-            self._residuals[i] = residual
-        return good
+            residuals[i] = residual
+        return good, residuals
 
     def _register_frame(self, camera_id: int, t: float, blobs: np.ndarray, arrival: float,
                         good: bool) -> None:

@@ -233,7 +233,6 @@ class CameraClock:
         """
         self.index_sigma = 0.0
         if self.count == 0:
-            self._pending.clear()
             self._last_stamp = stamp
             self.newest_index = 0
             corrected, outlier = self.update(0, stamp)
@@ -320,10 +319,9 @@ class CameraClock:
         n = min(costs, key=costs.get)
         # the spread of the newest frame's time over the numberings still in the running
         t_best, best = self.predict(n), costs[n]
-        spread = sum(math.exp(best - c) * (self.predict(m) - t_best) ** 2
-                     for m, c in costs.items() if c - best < 20.0)
-        total = sum(math.exp(best - c) for c in costs.values() if c - best < 20.0)
-        self.index_sigma = math.sqrt(spread / total)
+        weights = {m: math.exp(best - c) for m, c in costs.items() if c - best < 20.0}
+        spread = sum(w * (self.predict(m) - t_best) ** 2 for m, w in weights.items())
+        self.index_sigma = math.sqrt(spread / sum(weights.values()))
         path = [n]
         for links in reversed(back[1:]):
             n = links[n]
