@@ -14,6 +14,7 @@
   <exec_depend>ekf_tracker</exec_depend>
   <exec_depend>camera_scheduler</exec_depend>
   <exec_depend>winder_controller</exec_depend>
+  <exec_depend>rig_calibration</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

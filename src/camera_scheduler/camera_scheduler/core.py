@@ -481,6 +481,35 @@ class CameraScheduler:
         cam = self._cams[camera_id]
         return cam.enabled and t - cam.last_good_t <= self.config.good_frame_timeout_s
 
+    def set_cameras(self, cameras) -> None:
+        """Use ``cameras`` (PinholeCamera, the rig's ids in its order) from now on: a
+        calibration's new poses. The footprints, sectors and positions are rebuilt and the
+        cameras' failures forgotten (``forget_failures``).
+        """
+        from dataclasses import replace
+
+        cameras = tuple(cameras)
+        if tuple(c.camera_id for c in cameras) != self.site.camera_ids:
+            raise ValueError("scheduler: new cameras must have the rig's camera ids, in its "
+                             'order')
+        self.site = site = replace(self.site, cameras=cameras)
+        self.model = FootprintModel(site)
+        self._positions = np.stack([cam.position for cam in site.cameras])
+        self._centres = None
+        if self.config.policy == 'sector':
+            self.sector_table = derive_sector_table(site, margin_px=self.config.sector_margin_px)
+        self.forget_failures()
+
+    def forget_failures(self) -> None:
+        """Clear every camera's failure, suspicion and blob residual: they were judged
+        against camera models that have since changed (a calibration); the next frames judge
+        again.
+        """
+        for cam in self._cams.values():
+            cam.failed_until = None
+            cam.suspect = False
+            cam.residual_px = 0.0
+
     def failed(self) -> list[int]:
         """Ids of the cameras currently marked failed."""
         return [cid for cid, c in self._cams.items() if c.failed_until is not None]

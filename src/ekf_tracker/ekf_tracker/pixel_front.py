@@ -256,15 +256,35 @@ class PixelFront:
                                         drift_prior_ppm=cfg.drift_prior_ppm,
                                         reset_gap_s=cfg.reset_gap_s)
         self._last_frame: dict[int, tuple[float, np.ndarray]] = {}
-        self.offsets = (PixelOffsetTracker(site, ekf.pixel.pixel_sigma_px,
-                                           pair_window_s=cfg.pair_window_s,
-                                           prior_sigma_s=cfg.offset_prior_sigma_s,
-                                           level_pull=cfg.level_pull)
-                        if cfg.estimate_offsets else None)
+        self._site = site
+        self.reset_offsets()
+        #: capture time of the last frame from its clock model alone (before the estimated
+        #: stamp offset), s
+        self.last_clock_time_s = math.nan
         self.noise = PixelNoiseTracker(site.camera_ids, rate=cfg.noise_rate,
                                        floor=cfg.noise_floor, ceiling=cfg.noise_ceiling)
         self.counters: Counter = Counter({k: 0 for k in (*REFUSALS, 'frames', 'updates')})
         self._started = math.inf
+
+    def reset_offsets(self) -> None:
+        """Forget the estimated stamp offsets (they were learnt against cameras that have
+        since changed).
+        """
+        cfg = self.config
+        self.offsets = (PixelOffsetTracker(self._site, self.ekf.pixel.pixel_sigma_px,
+                                           pair_window_s=cfg.pair_window_s,
+                                           prior_sigma_s=cfg.offset_prior_sigma_s,
+                                           level_pull=cfg.level_pull)
+                        if cfg.estimate_offsets else None)
+
+    def set_cameras(self, cameras) -> None:
+        """Use ``cameras`` (PinholeCamera, the rig's ids) from the next frame on: a
+        continuous calibration's new poses.
+        """
+        new = {c.camera_id: c for c in cameras}
+        if set(new) != set(self._cameras):
+            raise ValueError("pixel front: new cameras must have the rig's camera ids")
+        self._cameras = new
 
     def push(self, camera_id: int, stamp: float, blobs: np.ndarray,
              receive_time: float | None = None) -> tuple[float, str]:
@@ -301,6 +321,7 @@ class PixelFront:
             return math.nan, ''
         self._last_frame[camera_id] = (stamp, blobs)
         t, sigma = fixed
+        self.last_clock_time_s = t
         if self.offsets is not None:
             e, e_sigma = self.offsets.offset(camera_id)
             t, sigma = t - e, math.hypot(sigma, e_sigma)

@@ -52,6 +52,11 @@ from lsvls_core.rig import Site
 STEP_S = 0.002
 #: Indices of x, y and theta in the EKF state.
 XY_THETA = [0, 1, THETA]
+#: x, y, theta, vx, vy, w in the EKF state (the continuous calibration's frame state).
+CAL_STATE = [0, 1, THETA, 4, 5, OMEGA]
+#: With a start at rest: the winder's speed ramps up linearly over this long, s (0.5 m/s^2
+#: at the default 0.5 m/s).
+START_RAMP_S = 1.0
 #: A camera must have delivered this long before ``kill_after_s`` may kill it, s.
 KILL_HOLD_S = 0.3
 
@@ -99,6 +104,8 @@ class ClosedLoopRun:
     killed : (camera id, time s) of the ``kill_after_s`` camera, or None
     cpu_s : process CPU time of the run, s
     duration_s : length of the run, s
+    route_offset_s : once the winder has started, the truth at t is the route's at
+        t - route_offset_s (a start at rest and its ramp), s
     """
 
     t: np.ndarray
@@ -110,6 +117,7 @@ class ClosedLoopRun:
     killed: tuple[int, float] | None = None
     cpu_s: float = math.nan
     duration_s: float = math.nan
+    route_offset_s: float = 0.0
 
 
 def _estimate(t: float, mean: np.ndarray, cov: np.ndarray) -> WinderEstimate:
@@ -125,8 +133,19 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
                     duration_s: float, seed: int, rates: NodeRates | None = None,
                     kill_after_s: float | None = None, kill_awake: int = 2,
                     pixels: tuple | None = None, sync_cfg=None,
-                    tri_cfg=None) -> ClosedLoopRun:
+                    tri_cfg=None, truth_site: Site | None = None,
+                    calibration=None, start_rest_s: float = 0.0,
+                    calibrate_s: float = 0.0) -> ClosedLoopRun:
     """One run of ``duration_s`` s (see the module doc); ``sim_params``: a ``SimParams``.
+    ``truth_site``: the rig the simulated cameras really are (mounting and lens errors; the
+    same cameras, ids and route as ``site``), while the estimator and the scheduler are given
+    ``site``; None = ``site``. ``calibration``: a ``ContinuousCalibrationConfig`` to
+    estimate the cameras' poses from the winder's markers (``rig_calibration.continuous``:
+    every frame, at its capture time from a clock model of its own, with the filter's state
+    there as a fallback; the new cameras go to the pixel front or the triangulator), else
+    None. ``start_rest_s``: the winder rests at the
+    route's start pose this long before it drives the route, reaching the route's speed
+    after ``START_RAMP_S`` (the truth at t is then the route's at t - ``route_offset_s``).
     ``pixels``: (PixelConfig, PixelFrontConfig) for the EKF's pixels mode (each frame on its
     own through ``ekf_tracker.pixel_front.PixelFront``, as the node in that mode), else the
     triangulated chain.
@@ -140,14 +159,26 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
     cpu0 = time.process_time()
 
     pub = rates or node_rates()
-    truth = ScriptedTruth(site.route, site.markers)
+    truth = ScriptedTruth(site.route, site.markers, epoch_s=start_rest_s,
+                          hold_start=start_rest_s > 0.0, ramp_s=START_RAMP_S)
+    rendering = truth_site or site
+    if rendering.camera_ids != site.camera_ids:
+        raise ValueError('closed loop: the true rig must have the camera ids of the site')
     cameras = {c.camera_id: SimulatedWiimote(c, truth, sim_params, seed=seed)
-               for c in site.cameras}
+               for c in rendering.cameras}
     sync = FrameSynchroniser(site.camera_ids, sync_cfg or sync_config())
     tri = Triangulator(site, tri_cfg or triangulator_config())
     ekf = WinderEkf(ekf_cfg, pixel=pixels[0] if pixels else None)
     front = PixelFront(site, ekf, pixels[1]) if pixels else None
     sched = CameraScheduler(site, sched_cfg, start_time=0.0)
+    calibrator = clock = None
+    if calibration is not None:
+        from ekf_tracker.pixel_front import StampCorrector
+        from rig_calibration.continuous import ContinuousCalibrator
+
+        calibrator = ContinuousCalibrator(site, calibration)
+        clock = StampCorrector(site.camera_ids)     # the capture times of its frames
+    calibrated = False
     awake = {cid: True for cid in cameras}
     woken_at = {cid: 0.0 for cid in cameras}
     decide_every = max(int(round(1.0 / (pub.decision_rate_hz * STEP_S))), 1)
@@ -175,6 +206,23 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
         newest = _estimate(t_pub, mean, cov)
         last_pub_t, last_pub_clock = t_pub, now
 
+    def calibrate_frame(frame) -> None:
+        fixed = clock.correct(frame.camera_id, frame.stamp)
+        if fixed is None:
+            return
+        t = fixed[0]
+        state = ekf.predict_at(t)[0][CAL_STATE] if ekf.initialised else None
+        calibrator.add(frame.camera_id, t, frame.blobs, state)
+        if calibrate_s <= 0.0 and calibrator.due(t) and calibrator.solve(t) is not None:
+            use_cameras(calibrator.cameras())
+
+    def use_cameras(new) -> None:
+        if front is not None:
+            front.set_cameras(new)
+            front.reset_offsets()
+        tri.set_cameras(new)
+        sched.set_cameras(new)
+
     for step in range(1, int(round(duration_s / STEP_S)) + 1):
         now = step * STEP_S
         frames = [f for cam in cameras.values() for f in cam.frames_until(now)]
@@ -189,12 +237,25 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
             else:
                 outcomes = estimate_frame(sync, tri, ekf, frame.camera_id, frame.stamp,
                                           frame.blobs, frame.arrival_time)
+            if calibrator is not None and (calibrate_s <= 0.0 or now < calibrate_s):
+                calibrate_frame(frame)
             for _, outcome in outcomes:
                 if outcome in ('applied', 'replayed') and \
                         now - last_pub_clock >= 1.0 / pub.max_publish_rate_hz:
                     publish(now, True)
         if now - last_pub_clock >= 1.0 / pub.prediction_rate_hz - 1e-9:
             publish(now, False)
+        if calibrator is not None and calibrate_s > 0.0 and not calibrated \
+                and now >= calibrate_s:
+            calibrated = True
+            if calibrator.solve(now) is not None:
+                use_cameras(calibrator.cameras())
+            wanted = set(sched.awake())
+            for cid in cameras:           # hand the cameras to the scheduler's plan
+                if (cid in wanted) != awake[cid]:
+                    awake[cid] = cid in wanted
+                    cameras[cid].set_enabled(awake[cid], now)
+                    sync.set_camera_awake(cid, awake[cid])
         if step % decide_every:
             continue
         sched.on_frames(pending)
@@ -203,6 +264,8 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
             sched.update_estimate(newest)
             newest = None
         for d in sched.step(now):
+            if calibrate_s > 0.0 and not calibrated:
+                continue                  # the calibration run keeps every camera awake
             if d.enabled != awake[d.camera_id]:
                 awake[d.camera_id] = d.enabled
                 if d.enabled:
@@ -218,6 +281,8 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
     counters = pipeline_counters(sync, tri, ekf)
     if front is not None:
         counters.update({f'pix_{k}': v for k, v in front.counters.items()})
+    if calibrator is not None:
+        counters.update({f'cal_{k}': v for k, v in calibrator.counters.items()})
     st = sched.stats
     counters.update({f'sched_{k}': getattr(st, k) for k in (
         'failures', 'replacements', 'searches', 'search_rounds', 'activations',
@@ -228,4 +293,5 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
         covariance_xyt=np.array([r[2] for r in rows]).reshape(-1, 3, 3),
         from_measurement=np.array([r[3] for r in rows], dtype=bool), counters=counters,
         awake_s=np.array(awake_log).reshape(-1, 3), killed=killed,
-        cpu_s=time.process_time() - cpu0, duration_s=duration_s)
+        cpu_s=time.process_time() - cpu0, duration_s=duration_s,
+        route_offset_s=start_rest_s + 0.5 * START_RAMP_S if start_rest_s > 0.0 else 0.0)

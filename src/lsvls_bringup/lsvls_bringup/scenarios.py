@@ -2,9 +2,11 @@
 closed loop without ROS (``lsvls_bringup.closed_loop``) and scored against the goals.
 
 A scenario is a set of ``SimParams`` overrides on top of the camera model that
-params/wiimote_driver.yaml ships (``SimParams()``), optionally a route speed, and optionally
-a camera that dies while it is one of only two awake. Every run is scored on the published
-odometry after the first ``SETTLE_S`` s (``score_run``):
+params/wiimote_driver.yaml ships (``SimParams()``), optionally a route speed, a camera that
+dies while it is one of only two awake, cameras mounted off the rig file, and a calibration
+run from the winder's markers first. Every run is scored on the published odometry after
+the first ``SETTLE_S`` s (a calibrated one ``CALIBRATED_SETTLE_S`` after its calibration
+run; ``score_run``):
 
 * the constant time shift ``shift_s`` that best aligns estimate and truth (least squares over
   x, y: the estimate stamped t is compared with the truth at t - shift; positive = the
@@ -90,8 +92,13 @@ GOALS = (
 class Scenario:
     """A named condition: ``sim`` overrides of ``SimParams`` (on the shipped model,
     ``SimParams()``, or with ``realistic_base`` on it with the ``REALISTIC`` values), the
-    route speed ``speed_mps`` (m/s; None = the rig's), and ``kill_after_s`` (s) with
-    ``kill_awake`` (see ``closed_loop``).
+    route speed ``speed_mps`` (m/s; None = the rig's), ``kill_after_s`` (s) with
+    ``kill_awake`` (see ``closed_loop``), ``mount``: the cameras as really mounted, off
+    the rig file the estimator is given (``rig_calibration.simulate.RigPerturbation``
+    fields: position_sigma_m, axis_sigma_deg, focal_sigma, ...; drawn with the run's seed),
+    ``start_rest_s``: the winder waits at home this long before it starts, and
+    ``calibrate_s``: a calibration run from the winder's markers first (every camera awake
+    until then, ``rig_calibration.continuous``; see ``closed_loop``), scored after it.
     """
 
     name: str
@@ -101,6 +108,29 @@ class Scenario:
     kill_after_s: float | None = None
     kill_awake: int = 2
     realistic_base: bool = False
+    mount: dict[str, float] | None = None
+    start_rest_s: float = 0.0
+    calibrate_s: float = 0.0
+
+    @property
+    def settle_s(self) -> float:
+        """Scored from here on, s: ``SETTLE_S``, or ``CALIBRATED_SETTLE_S`` after a
+        calibration run (``calibrate_s``).
+        """
+        return max(SETTLE_S, self.calibrate_s + CALIBRATED_SETTLE_S if self.calibrate_s else 0.0)
+
+    def truth_site(self, site, seed: int):
+        """The rig the simulated cameras are (``site`` with the ``mount`` errors drawn from
+        ``seed``), or None when the scenario mounts them as drawn.
+        """
+        if not self.mount:
+            return None
+        from rig_calibration.simulate import perturb_site, RigPerturbation
+
+        none = dict(position_sigma_m=0.0, axis_sigma_deg=0.0, focal_sigma=0.0,
+                    principal_point_sigma_px=0.0, k1_max=0.0)
+        return perturb_site(site, np.random.default_rng([MOUNT_SEED, seed]),
+                            RigPerturbation(**{**none, **self.mount}))
 
     def sim_params(self, base=None):
         """The ``SimParams`` of this scenario: its overrides on ``base`` (the driver's camera
@@ -113,6 +143,15 @@ class Scenario:
 
         realism = dict(REALISTIC) if self.realistic_base else {}
         return replace(base or SimParams(), **{**realism, **self.sim})
+
+
+#: A calibrated scenario is scored from this long after its calibration run ends, s.
+CALIBRATED_SETTLE_S = 3.0
+#: The calibration run of the ``_calibrated`` scenarios: every camera awake while the winder
+#: waits 1 s at home, speeds up over 1 s and drives one lap (16.0 s at 0.5 m/s), s.
+CALIBRATION_RUN_S = 18.0
+#: Mixed with the run's seed to draw a scenario's mounting errors (not the cameras' noise).
+MOUNT_SEED = 14
 
 
 def _die(camera_id: int) -> tuple:
@@ -129,6 +168,11 @@ REALISTIC_EXTRA = {'ghost_prob': 0.01, 'blob_miss_prob': 0.01}
 REALISTIC_UPPER = {**REALISTIC_EXTRA, 'latency_mean_s': 0.014, 'nominal_latency_s': 0.010,
                    'latency_jitter_s': 0.0028, 'clock_offset_sigma_s': 0.0125,
                    'drift_sigma_ppm': 50.0}
+
+
+#: Mounting errors of the mount scenarios (issue 14's examples of a surveyed rig).
+MOUNT_1CM = {'position_sigma_m': 0.01, 'axis_sigma_deg': 0.4}
+MOUNT_3CM = {'position_sigma_m': 0.03, 'axis_sigma_deg': 1.0, 'focal_sigma': 0.02}
 
 
 def full_suite(camera_ids: tuple[int, ...] = tuple(range(1, 17))) -> list[Scenario]:
@@ -173,6 +217,18 @@ def full_suite(camera_ids: tuple[int, ...] = tuple(range(1, 17))) -> list[Scenar
             Scenario('realistic_upper', 'realistic + the upper ends: latency 14 ms (host '
                      'assumes 10), jitter 2.8 ms, offsets σ 12.5 ms, drift σ 50 ppm',
                      REALISTIC_UPPER, realistic_base=True)]
+    out += [Scenario('mount_1cm', 'cameras mounted off the rig file: positions σ 1 cm per '
+                     'axis, axes σ 0.4°; the winder starts after 1 s at home', mount=MOUNT_1CM,
+                     start_rest_s=1.0),
+            Scenario('mount_1cm_calibrated', 'mount_1cm, after a calibration lap from the '
+                     "winder's markers", mount=MOUNT_1CM, start_rest_s=1.0,
+                     calibrate_s=CALIBRATION_RUN_S),
+            Scenario('mount_3cm', 'cameras mounted off the rig file: positions σ 3 cm, axes '
+                     'σ 1°, focal lengths σ 2 %; the winder starts after 1 s at home',
+                     mount=MOUNT_3CM, start_rest_s=1.0),
+            Scenario('mount_3cm_calibrated', 'mount_3cm, after a calibration lap from the '
+                     "winder's markers (intrinsics held)", mount=MOUNT_3CM, start_rest_s=1.0,
+                     calibrate_s=CALIBRATION_RUN_S)]
     return out
 
 
@@ -248,6 +304,9 @@ def score_run(run, route: CircularRoute, settle_s: float = SETTLE_S) -> dict[str
                    p99_mm=nan, max_mm=nan, over_10mm_pct=nan, theta_rmse_deg=nan,
                    w_error_pct=nan, nees_in_band_pct=nan, nees_mean=nan)
         return out
+    # the route's clock: the truth at t is the route's at t - route_offset_s (after a rest at
+    # the start pose and a ramp, which end before settle_s)
+    t = t - getattr(run, 'route_offset_s', 0.0)
     raw = state[:, :2] - truth_at(route, t)[:, :2]
     shift = best_shift(route, t, state[:, :2])
     truth = truth_at(route, t - shift)
@@ -336,23 +395,33 @@ def run_scenario(scenario: Scenario, duration_s: float, seed: int = SEED) -> dic
     if scenario.speed_mps is not None:
         lap = 2.0 * math.pi * site.route.radius / scenario.speed_mps
         site = replace(site, route=replace(site.route, lap_period=lap))
+    calibration = None
+    if scenario.calibrate_s > 0.0:
+        from rig_calibration.continuous import ContinuousCalibrationConfig
+
+        calibration = ContinuousCalibrationConfig()
     run = run_closed_loop(site, _WORKER['ekf'], _WORKER['sched'],
                           scenario.sim_params(_WORKER['sim']),
                           duration_s=duration_s, seed=seed, rates=_WORKER['rates'],
                           kill_after_s=scenario.kill_after_s,
                           kill_awake=scenario.kill_awake,
                           pixels=_WORKER['pixels'], sync_cfg=_WORKER['sync'],
-                          tri_cfg=_WORKER['tri'])
-    metrics = score_run(run, site.route)
-    window = run.awake_s[run.awake_s[:, 0] >= SETTLE_S]
+                          tri_cfg=_WORKER['tri'], truth_site=scenario.truth_site(site, seed),
+                          start_rest_s=scenario.start_rest_s,
+                          calibration=calibration, calibrate_s=scenario.calibrate_s)
+    settle = scenario.settle_s
+    metrics = score_run(run, site.route, settle_s=settle)
+    window = run.awake_s[run.awake_s[:, 0] >= settle]
     t_meas = run.t[run.from_measurement]
     gaps = []
-    for start, length in gaps_over(t_meas, SETTLE_S, duration_s, 0.1):
+    for start, length in gaps_over(t_meas, settle, duration_s, 0.1):
         inside = window[(window[:, 0] >= start) & (window[:, 0] <= start + length)]
         gaps.append({'start_s': start, 'length_s': length,
                      'min_delivering': int(inside[:, 2].min()) if inside.size else None})
     return {'name': scenario.name, 'summary': scenario.summary, 'mode': _WORKER['mode'],
             'sim_overrides': {k: _plain(v) for k, v in scenario.sim.items()},
+            'mount': scenario.mount, 'calibrate_s': scenario.calibrate_s,
+            'settle_s': settle,
             'realistic_base': scenario.realistic_base,
             'speed_mps': site.route.speed, 'duration_s': duration_s, 'seed': seed,
             'metrics': metrics,
@@ -477,7 +546,9 @@ def generated_section(results: list[dict[str, Any]], command: str, wall_s: float
     return '\n'.join([
         BEGIN_MARK, '',
         f'`{command}`: {len(results)} scenarios of {", ".join(f"{d:g}" for d in durations)} s '
-        f'(seed {results[0]["seed"]}, scored after {SETTLE_S:g} s); {met} of {len(results)} '
+        f'(seed {results[0]["seed"]}, scored after {SETTLE_S:g} s, the calibrated ones '
+        f'{CALIBRATED_SETTLE_S:g} s after their {CALIBRATION_RUN_S:g} s calibration run); '
+        f'{met} of {len(results)} '
         f'meet every goal. Run time {wall_s:.0f} s wall on {workers} worker(s), '
         f'{cpu:.0f} s CPU in the runs.', '',
         '✓ goal met, **✗** goal missed. Goals: ' + '; '.join(g.label for g in GOALS) + '.',

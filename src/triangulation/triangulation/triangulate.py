@@ -179,17 +179,8 @@ class Triangulator:
         self._last_proj = np.full((len(site.cameras), 3, 2), np.nan)
         self._index = {cid: k for k, cid in enumerate(site.camera_ids)}
         self._camera_rows = np.arange(len(site.cameras))[None, :]  # (1, cameras)
-        self._P = np.array([c.projection_matrix for c in site.cameras])
-        self._dlt_basis = dlt_basis(self._P)
-        self._size = np.array([[c.width, c.height] for c in site.cameras], dtype=float)
-        self._min_size = self._size.min(axis=0).tolist()  # fast path of the range check
+        self._set_geometry(site)
         n = len(site.cameras)
-        F = np.zeros((n, n, 3, 3))
-        for a in range(n):
-            for b in range(n):
-                if a != b:
-                    F[a, b] = fundamental_matrix(self._P[a], self._P[b])
-        self._F = F
         d = site.markers.pairwise_distances
         self.expected = (d[(0, 1)], d[(0, 2)], d[(1, 2)])
         # the offsets are estimated and applied on tracked sets only (their pixel velocities
@@ -202,6 +193,38 @@ class Triangulator:
         self.counters: Counter[str] = Counter()
         self.last_reason = ''
         self._last_checked_stamp = -math.inf
+
+    def _set_geometry(self, site: Site) -> None:
+        """The cameras' projection and fundamental matrices and image sizes from ``site``."""
+        self.site = site
+        self._P = np.array([c.projection_matrix for c in site.cameras])
+        self._dlt_basis = dlt_basis(self._P)
+        self._size = np.array([[c.width, c.height] for c in site.cameras], dtype=float)
+        self._min_size = self._size.min(axis=0).tolist()  # fast path of the range check
+        n = len(site.cameras)
+        F = np.zeros((n, n, 3, 3))
+        for a in range(n):
+            for b in range(n):
+                if a != b:
+                    F[a, b] = fundamental_matrix(self._P[a], self._P[b])
+        self._F = F
+
+    def set_cameras(self, cameras) -> None:
+        """Use ``cameras`` (PinholeCamera, the rig's ids in its order) from the next set on:
+        a continuous calibration's new poses.
+        """
+        from dataclasses import replace
+
+        cameras = tuple(cameras)
+        if tuple(c.camera_id for c in cameras) != self.site.camera_ids:
+            raise ValueError("triangulator: new cameras must have the rig's camera ids, in "
+                             'its order')
+        self._set_geometry(replace(self.site, cameras=cameras))
+        if self.time_offsets is not None:     # learnt against the old cameras
+            self.time_offsets = TimeOffsetEstimator(
+                len(cameras), pixel_sigma=self.pixel_sigma,
+                prior_sigma_s=self.config.time_offset_prior_s)
+        self._track = self._last = self._previous = None
 
     def _reject(self, reason: str) -> None:
         self.last_reason = reason

@@ -394,18 +394,37 @@ class ScriptedTruth:
     """Circular motion along ``route`` at its lap period: the stand-in for the winder simulator.
 
     The pose at time t is ``route.state_at(t - epoch_s)``; all drivers that share the
-    epoch agree on where the winder is. Callable: t (s) -> (3, 3) world markers.
+    epoch agree on where the winder is. ``hold_start``: before the epoch the winder rests at
+    the route's start pose (as a winder waits at home until it is tracked) instead of
+    running the route backwards, and starts with its speed ramped up over ``ramp_s``.
+    Callable: t (s) -> (3, 3) world markers.
     """
 
-    def __init__(self, route: CircularRoute, layout: MarkerLayout, epoch_s: float = 0.0
-                 ) -> None:
+    def __init__(self, route: CircularRoute, layout: MarkerLayout, epoch_s: float = 0.0,
+                 hold_start: bool = False, ramp_s: float = 0.0) -> None:
         self.route = route
         self.layout = layout
         self.epoch_s = float(epoch_s)
+        self.hold_start = bool(hold_start)
+        self.ramp_s = max(float(ramp_s), 0.0)
+
+    def route_time(self, t: float) -> float:
+        """The route's time at time t (s): ``t - epoch_s``; with ``hold_start`` 0 before the
+        epoch, then the speed rising linearly to the route's over ``ramp_s`` (after the ramp
+        the route's time lags ``t - epoch_s`` by ``ramp_s / 2``).
+        """
+        route_t = t - self.epoch_s
+        if not self.hold_start:
+            return route_t
+        if route_t <= 0.0:
+            return 0.0
+        if route_t < self.ramp_s:
+            return route_t * route_t / (2.0 * self.ramp_s)
+        return route_t - 0.5 * self.ramp_s
 
     def pose(self, t: float) -> np.ndarray:
         """(x, y, z, yaw) at time t (m, rad)."""
-        return self.route.state_at(t - self.epoch_s)[:4]
+        return self.route.state_at(self.route_time(t))[:4]
 
     def __call__(self, t: float) -> np.ndarray:
         """(3, 3) world marker rows p1, p2, p3 at time t."""
