@@ -169,3 +169,19 @@ def test_short_suite(short_results, name):
     if name == 'dies_in_pair':
         cid, t_kill = r['killed']
         assert t_kill >= 8.0 and r['causes']['sched_failures'] >= 1   # noticed and replaced
+
+
+@pytest.mark.slow
+def test_a_calibration_lap_repairs_cameras_mounted_a_centimetre_off():
+    """mount_1cm (positions sigma 1 cm, axes 0.4 deg off the rig file): trusted as drawn the
+    track is lost; after an 18 s calibration lap from the winder's markers (every camera
+    awake) the shipped chain meets the accuracy goals on the next 9 s."""
+    by_name = {s.name: s for s in full_suite()}
+    raw, calibrated = run_suite([by_name['mount_1cm'], by_name['mount_1cm_calibrated']], 30.0)
+    assert raw['metrics']['rmse_mm'] > 10.0
+    m = calibrated['metrics']
+    assert calibrated['settle_s'] == 21.0
+    assert m['rmse_mm'] <= 2.0 and m['max_mm'] <= 20.0 and m['gap_ms'] <= 100.0, m
+    assert m['abs_shift_ms'] <= 5.0 and m['theta_rmse_deg'] <= 0.1, m
+    assert calibrated['counters']['cal_solves'] == 1
+    assert calibrated['counters']['cal_anchor_epochs'] > 50

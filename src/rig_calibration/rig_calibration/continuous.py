@@ -101,7 +101,7 @@ class ContinuousCalibrationConfig:
     min_frames: int = 60
     loss_scale_px: float = 3.0
     gate_px: float = 12.0
-    max_iterations: int = 10
+    max_iterations: int = 30
     label_tolerance: float = 0.3
     link_max_s: float = 0.25
     link_accel_sigma_mps2: float = 0.5
@@ -110,8 +110,8 @@ class ContinuousCalibrationConfig:
     anchor_radius_m: float = 0.15
     anchor_still_px: float = 1.5
     anchor_still_s: float = 0.1
-    anchor_sigma_m: float = 0.002
-    anchor_sigma_deg: float = 0.2
+    anchor_sigma_m: float = 0.001
+    anchor_sigma_deg: float = 0.1
     anchor_speed_sigma_mps: float = 0.005
     max_anchor_epochs: int = 100
 
