@@ -139,3 +139,13 @@ def test_main_job_help_and_bad_arguments(tmp_path):
     rig = subprocess.run([sys.executable, '-m', 'lsvls_bringup.main', '--rig', str(bad_rig),
                           '--out', str(tmp_path)], capture_output=True, text=True)
     assert rig.returncode == 2 and str(bad_rig) in rig.stderr
+    # a true rig whose cameras are not the rig file's
+    from dataclasses import replace
+
+    from rig_calibration.rig_io import write_rig
+
+    site = load_site(default_rig_file())
+    other = write_rig(replace(site, cameras=site.cameras[:2]), tmp_path / 'two.yaml')
+    truth = subprocess.run([sys.executable, '-m', 'lsvls_bringup.main', '--truth-rig',
+                            str(other), '--out', str(tmp_path)], capture_output=True, text=True)
+    assert truth.returncode == 2 and 'camera ids' in truth.stderr

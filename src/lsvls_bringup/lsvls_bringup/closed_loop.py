@@ -106,6 +106,8 @@ class ClosedLoopRun:
     duration_s : length of the run, s
     route_offset_s : once the winder has started, the truth at t is the route's at
         t - route_offset_s (a start at rest and its ramp), s
+    cameras : the estimator's cameras at the end (a calibration's, when it ran)
+    calibration : the calibration's last ``CalibrationSolution``, or None
     """
 
     t: np.ndarray
@@ -118,6 +120,8 @@ class ClosedLoopRun:
     cpu_s: float = math.nan
     duration_s: float = math.nan
     route_offset_s: float = 0.0
+    cameras: tuple | None = None
+    calibration: object = None
 
 
 def _estimate(t: float, mean: np.ndarray, cov: np.ndarray) -> WinderEstimate:
@@ -294,4 +298,6 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
         from_measurement=np.array([r[3] for r in rows], dtype=bool), counters=counters,
         awake_s=np.array(awake_log).reshape(-1, 3), killed=killed,
         cpu_s=time.process_time() - cpu0, duration_s=duration_s,
-        route_offset_s=start_rest_s + 0.5 * START_RAMP_S if start_rest_s > 0.0 else 0.0)
+        route_offset_s=start_rest_s + 0.5 * START_RAMP_S if start_rest_s > 0.0 else 0.0,
+        cameras=calibrator.cameras() if calibrator is not None else site.cameras,
+        calibration=calibrator.last_solution if calibrator is not None else None)

@@ -214,7 +214,8 @@ NOT_RECORDED = ('/rosout', '/parameter_events', '/winder/markers_true',
 
 def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                 scheduler_policy: str = 'footprint', paper_ekf: bool = False,
-                drivers: bool = True, sim_time: bool = False) -> list[NodeSpec]:
+                drivers: bool = True, sim_time: bool = False,
+                truth_rig_file: str = '') -> list[NodeSpec]:
     """The simulated system: simulator, 16 drivers, sync, triangulation, EKF(s), scheduler,
     controller.
 
@@ -226,6 +227,8 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
 
     ``sim_time``: the simulator publishes /clock, slowed down while a node falls behind
     (``adaptive_time_scale``), and every other node runs on it (``use_sim_time``).
+    ``truth_rig_file``: the simulated drivers render the blobs with this rig's cameras (the
+    true rig) while every node is given ``rig_file``.
     """
     common = {'rig_file': rig_file} if rig_file else {}
     sim = {'publish_clock': True, 'adaptive_time_scale': True} if sim_time else {}
@@ -244,7 +247,8 @@ def build_graph(site: Site, *, rig_file: str = '', ekf_preset: str = 'tuned',
                 # asleep until the scheduler's first (latched) enable: 16 cameras streaming
                 # before the scheduler is up would load the start-up it has to win
                 parameters={**common, 'camera_id': cam.camera_id, 'backend': 'sim',
-                            'truth_source': 'topic', 'start_enabled': False},
+                            'truth_source': 'topic', 'start_enabled': False,
+                            **({'truth_rig_file': truth_rig_file} if truth_rig_file else {})},
                 node_class='wiimote_driver.driver_node:WiimoteDriverNode', group='cameras',
                 shared_poll=True))
     nodes += [

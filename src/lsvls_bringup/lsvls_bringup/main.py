@@ -75,6 +75,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help='restarts of one process allowed within '
                              f'{RestartPolicy().window_s:g} s; 0: the first death of any '
                              'process ends the run')
+    parser.add_argument('--truth-rig', default='', metavar='FILE',
+                        help='the simulated cameras are mounted as in this rig file (the '
+                             'true rig) while the estimator is given --rig')
+    parser.add_argument('--calibrate', action='store_true',
+                        help="first a calibration lap from the winder's markers (every "
+                             'camera awake, without ROS): writes OUT/calibration/rig.yaml and '
+                             'tracks with it')
     parser.add_argument('--no-report', action='store_true', help='record only')
     parser.add_argument('--quiet', action='store_true', help='no progress display')
     args = parser.parse_args(argv)
@@ -227,15 +234,32 @@ def run(args: argparse.Namespace) -> int:
     rig_file = args.rig or default_rig_file()
     try:
         site = load_site(rig_file)
+        truth_site = load_site(args.truth_rig) if args.truth_rig else None
         overrides = parse_params_overrides(args.params_file)
     except (ConfigError, ValueError) as exc:
         print(f'lsvls: error: {exc}', file=sys.stderr)
         return 2
+    if truth_site is not None and truth_site.camera_ids != site.camera_ids:
+        print(f'lsvls: error: --truth-rig {args.truth_rig}: camera ids '
+              f"{truth_site.camera_ids} differ from the rig file's {site.camera_ids}",
+              file=sys.stderr)
+        return 2
     stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
     out = args.out.resolve()
     bag_path = out / f'bag_{stamp}'
+    # the drivers render the true rig: --truth-rig, else the rig file as given (also when
+    # the estimator then tracks with a calibrated one)
+    truth_rig_file = str(Path(args.truth_rig).resolve()) if args.truth_rig else ''
+    calibration = None
+    if args.calibrate:
+        calibration = run_calibration(site, truth_site, out, overrides)
+        if calibration is None:
+            return 1
+        truth_rig_file = truth_rig_file or str(Path(rig_file).resolve())
+        site, args.rig = calibration.site, str(calibration.path)
     nodes = build_graph(site, rig_file=args.rig, ekf_preset=args.preset,
-                        scheduler_policy=args.policy, sim_time=args.sim_time)
+                        scheduler_policy=args.policy, sim_time=args.sim_time,
+                        truth_rig_file=truth_rig_file)
     recorder = NodeSpec('bag_recorder', 'lsvls_bringup', 'recorder',
                         'lsvls_bringup.recorder_node',
                         parameters={'bag_path': str(bag_path), 'exclude': list(NOT_RECORDED),
@@ -349,7 +373,50 @@ def run(args: argparse.Namespace) -> int:
              if len(splits) > 1 else ''))
     if args.no_report or code == 130:
         return code
-    return max(code, write_reports(splits, site, out / 'report', restarts=restarts))
+    extra = ''
+    if calibration is not None:
+        moved = max(float(((a.position - b.position) ** 2).sum() ** 0.5)
+                    for a, b in zip(calibration.site.cameras, load_site(rig_file).cameras))
+        extra = ("## Calibration\n\nThe run tracked with a rig calibrated from the winder's "
+                 'markers first (`--calibrate`, docs/rig_calibration.md): '
+                 f'{calibration_summary(calibration, moved)}.\n')
+    return max(code, write_reports(splits, site, out / 'report', restarts=restarts,
+                                   extra_sections=extra))
+
+
+def run_calibration(site, truth_site, out: Path, overrides):
+    """``--calibrate``: the calibration lap (``lsvls_bringup.calibration_run``); prints
+    what it found; None (after a message) when it failed.
+    """
+    from lsvls_bringup.calibration_run import calibrate_from_winder
+
+    print("lsvls: calibration lap from the winder's markers (every camera awake, without "
+          'ROS) ...', flush=True)
+    try:
+        result = calibrate_from_winder(site, out / 'calibration' / 'rig.yaml',
+                                       truth_site=truth_site, extra=overrides)
+    except (RuntimeError, ValueError, OSError) as exc:
+        print(f'lsvls: calibration failed: {exc}', file=sys.stderr)
+        return None
+    moved = max(float(((a.position - b.position) ** 2).sum() ** 0.5)
+                for a, b in zip(result.site.cameras, site.cameras))
+    print(f'lsvls: {calibration_summary(result, moved)}', flush=True)
+    return result
+
+
+def calibration_summary(result, moved_m: float) -> str:
+    """One paragraph on a calibration lap (console and report)."""
+    import numpy as np
+
+    sol = result.solution
+    text = (f'calibrated {result.path} in {result.cpu_s:.1f} s CPU: {sol.pair_epochs} pair, '
+            f'{sol.single_epochs} single and {sol.anchor_epochs} home epochs, reprojection '
+            f'RMS {np.nanmean(sol.rms_px):.2f} px, largest camera move {1e3 * moved_m:.1f} mm')
+    if result.plane_error_mm is not None:
+        before, after = result.plane_error_mm
+        text += (f'; against the true rig, the marker-plane error is {before:.1f} mm with the '
+                 f'rig file and {after:.2f} mm calibrated')
+    return text
 
 
 def report_supervision(graph: ProcessGraph) -> bool:
@@ -367,7 +434,7 @@ def report_supervision(graph: ProcessGraph) -> bool:
 
 
 def write_reports(bag_path: Path | list[Path], site, out: Path,
-                  restarts: list[dict] | None = None) -> int:
+                  restarts: list[dict] | None = None, extra_sections: str = '') -> int:
     """Evaluate the bag or its splits (tuned and paper EKF) and write the report, with the
     processes restarted during the run.
     """
@@ -380,7 +447,7 @@ def write_reports(bag_path: Path | list[Path], site, out: Path,
     contents = open_bag(bag_path)
     report, truth, est, sched = evaluate(contents, site, strict=False)
     report.restarts = list(restarts or [])
-    extra = offline_presets_section(contents, site, params_dir())
+    extra = extra_sections + offline_presets_section(contents, site, params_dir())
     path = write_report(report, truth, est, sched, site, out, extra_sections=extra)
     print(comparison_table(report))
     print(f'\nlsvls: report {path}')

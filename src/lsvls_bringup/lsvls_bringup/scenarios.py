@@ -383,6 +383,15 @@ def _setup(mode: str | None = None, extra: dict[str, tuple[str, ...]] | None = N
                                                extra.get('wiimote_driver', ())))
 
 
+def core_setup(mode: str | None = None, extra: dict[str, tuple[str, ...]] | None = None
+               ) -> dict[str, Any]:
+    """The site and every core's configuration from the params files (as ``_setup``): keys
+    site, mode, extra, ekf, pixels, sched, rates, sync, tri, sim.
+    """
+    _setup(mode, extra)
+    return dict(_WORKER)
+
+
 def run_scenario(scenario: Scenario, duration_s: float, seed: int = SEED) -> dict[str, Any]:
     """Run and score one scenario; a JSON-ready dict (metrics, goals, causes, counters)."""
     from dataclasses import replace
