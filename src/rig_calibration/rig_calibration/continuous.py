@@ -1,5 +1,9 @@
-"""Continuous calibration from the winder's own markers: each camera's pose kept right while
-tracking, intrinsics held (issue 14 point 4; ROS-free).
+"""The cameras' poses from the winder's own markers, intrinsics held (issue 14; ROS-free).
+
+Used for a calibration lap (the winder at home, then one lap, every camera awake: one
+``solve``; ``lsvls --calibrate``, the scenario suite's ``_calibrated`` rows); ``due`` /
+``solve`` every ``solve_period_s`` while tracking also works, but with the scheduler's one
+or two cameras awake the poses stay too uncertain to help (docs/rig_calibration.md).
 
 Frames in, camera poses out. ``ContinuousCalibrator.add`` takes every camera frame: the
 camera, its capture time (s, from the camera's clock model), its blobs (px, raw image) and,
