@@ -7,8 +7,17 @@ first zero command it applies (the start of the 5 ms step that integrates it) mi
 (system) time at which this process's publisher matched the simulator's subscription (both
 on the system clock of this machine). The simulator may match, and stop, first: then it is
 negative.
+
+The stale source is this process's publisher after the controller has left: it drives the
+winder, then stops sending and stays in the graph (as a dead controller's publisher does
+until its lease ends). Not a ``kill -9`` of the controller: a process killed while it holds
+the lock of its Fast DDS shared-memory port makes the simulator's next publish to it wait
+for that lock's timeout (1 s, Boost.Interprocess in Fast DDS 2.14), and the simulator stands
+still meanwhile (a clock jump: it holds the state), so the stop came about 1 s after the
+last command whatever the arbitration did.
 """
 
+import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -24,6 +33,8 @@ SIM = 'winder_controller.winder_sim_node'
 CTL = 'winder_controller.controller_node'
 STOP_BOUND_S = 0.1          # the issue's goal (issue 16, item 3)
 INTRUDER = (0.3, -0.2)      # what the second publisher sends (the controller: ~0.7, 0.35)
+SOURCE = (0.2, 0.1)         # what the stale source sends before it falls silent
+CMD_TIMEOUT_S = 0.5         # winder_sim's cmd_timeout_s (the default)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -42,10 +53,12 @@ def test_a_second_cmd_vel_publisher_stops_the_winder_within_100_ms():
             Twist, '/winder/cmd_vel',
             lambda _m, info: commands.append(info['source_timestamp'] * 1e-9), RELIABLE_QOS)
         arbitration = []      # DiagnosticStatus of 'winder_sim: command arbitration'
+        said_at = []          # (its stamp s: the simulator's system clock, its message)
 
         def on_diag(msg):
-            arbitration.extend(s for s in msg.status
-                               if s.name == 'winder_sim: command arbitration')
+            mine = [s for s in msg.status if s.name == 'winder_sim: command arbitration']
+            arbitration.extend(mine)
+            said_at.extend((stamp_to_seconds(msg.header.stamp), s.message) for s in mine)
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
         # the controller drives the winder (generous: start-up and discovery on a loaded host)
         assert spin_until(ex, lambda: applied and applied[-1][1] > 0.1, 60.0), \
@@ -98,21 +111,45 @@ def test_a_second_cmd_vel_publisher_stops_the_winder_within_100_ms():
         t_resume = next(a[0] for a in applied if a[0] > t_leave and a[1] > 0.0)
         assert sim.poll() is None and ctl.poll() is None
 
-        # a stale source: the controller is killed (its publisher stays in the graph until
-        # its DDS lease ends, 20 s): zero within 100 ms of the 0.5 s cmd_timeout
-        ctl.kill()
-        ctl.wait()
-        t_kill = time.time()
-        assert spin_until(ex, lambda: first_zero_after(t_kill), 30.0), applied[-3:]
-        t_stale_zero = first_zero_after(t_kill)[0]
-        t_last_cmd = max(commands)                 # sent by the controller before its death
-        stale_s = t_stale_zero - (t_last_cmd + 0.5)
+        # a stale source makes the winder stop within 100 ms of its 0.5 s cmd_timeout. The
+        # controller leaves (Ctrl-C: a last zero command, its publisher goes); this process's
+        # publisher drives the winder, then stops sending and stays (module doc)
+        ctl.send_signal(signal.SIGINT)
+        ctl.wait(timeout=30)
+        t_source = time.time()
+        source = node.create_publisher(Twist, '/winder/cmd_vel', RELIABLE_QOS)
+        source_cmd = Twist()
+        source_cmd.linear.x, source_cmd.angular.z = SOURCE
+        timer = node.create_timer(0.02, lambda: source.publish(source_cmd))
+
+        def driven_by_source():
+            return next((a for a in applied if a[3] >= t_source and a[1:3] == SOURCE), None)
+        assert spin_until(ex, driven_by_source, 30.0), applied[-3:]
+        t_driven = driven_by_source()[0]
+        timer.cancel()
+        node.destroy_timer(timer)
+
+        def stale_zero():
+            return next((a for a in applied if a[0] > t_driven and a[1:3] == (0.0, 0.0)), None)
+        assert spin_until(ex, stale_zero, 30.0), applied[-3:]
+        t_stale_zero = stale_zero()[0]
+        t_last_cmd = max(commands)                 # this process's, before it fell silent
+        stale_s = t_stale_zero - (t_last_cmd + CMD_TIMEOUT_S)
+        # it stopped because the source timed out, not because the graph changed (a status
+        # stamped well after the source drove: one from before cannot say that)
+
+        def timed_out():
+            return any(t > t_driven + CMD_TIMEOUT_S / 2 and 'no command within the timeout' in m
+                       for t, m in said_at)
+        assert spin_until(ex, timed_out, 10.0), [(round(t - t_driven, 3), m) for t, m in said_at
+                                                 if t > t_driven - 1.0]
+        assert source.get_subscription_count() > 0   # it stayed in the graph
         print(f'\narbitration: zero command applied {stop_s * 1e3:.1f} ms after the second '
               f'publisher matched (received here {(t_recv - t_match) * 1e3:.1f} ms after), '
               f'{(t_zero - t_create) * 1e3:.1f} ms after it was created; its command was '
               f'applied {intruder_applied} times; driving again {(t_resume - t_leave) * 1e3:.1f}'
-              f' ms after it left; status: {status.message!r}; controller killed: zero '
-              f'{stale_s * 1e3:.1f} ms after the last command + cmd_timeout')
+              f' ms after it left; status: {status.message!r}; a source fell silent: zero '
+              f'{stale_s * 1e3:.1f} ms after its last command + cmd_timeout')
         assert stop_s < STOP_BOUND_S
         assert -0.03 < stale_s < STOP_BOUND_S
         assert sim.poll() is None
