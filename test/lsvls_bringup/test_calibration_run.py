@@ -4,9 +4,10 @@ rig file it writes, read back, against the true rig."""
 import numpy as np
 import pytest
 
-from lsvls_bringup.calibration_run import calibrate_from_winder, plane_error_mm
+from lsvls_bringup.calibration_run import calibrate_from_winder
 from lsvls_core.paths import default_rig_file
 from lsvls_core.rig import load_site
+from rig_calibration.report import plane_error_mm
 from rig_calibration.simulate import perturb_site, RigPerturbation
 
 

@@ -15,6 +15,7 @@ from rig_calibration.continuous import (
     ContinuousCalibrationConfig,
     ContinuousCalibrator,
 )
+from rig_calibration.report import plane_error_mm
 from rig_calibration.simulate import perturb_site, RigPerturbation
 from wiimote_driver.sim_backend import ScriptedTruth
 
@@ -48,22 +49,6 @@ def frames_of(truth_site, *, seed: int, duration_s: float, noise_px: float = 0.5
             out.append((cam.camera_id, t, blobs[rng.permutation(len(blobs))]))
     out.sort(key=lambda f: f[1])
     return out
-
-
-def plane_error_mm(cameras, truth_site) -> float:
-    """RMS over the route and the cameras that see it of the markers' error on their plane
-    when the true cameras' pixels are read through ``cameras``, mm (what tracking inherits).
-    """
-    route = SITE.route
-    errors = []
-    for t in np.arange(0.0, route.lap_period, 0.1):
-        x, y, z, yaw = route.state_at(t)[:4]
-        pts = SITE.markers.world_points(x, y, z, yaw)
-        for cam, true_cam in zip(cameras, truth_site.cameras):
-            if true_cam.sees(pts, 0.0).all():
-                seen = cam.pixel_to_plane(true_cam.project(pts), route.height)
-                errors.append(np.hypot(*(seen - pts)[:, :2].T))
-    return 1e3 * float(np.sqrt(np.mean(np.square(np.concatenate(errors)))))
 
 
 def calibrate(frames, config=None) -> ContinuousCalibrator:

@@ -29,8 +29,9 @@ class CalibrationRun:
     site : the calibrated site; path : the rig file written
     solution : the ``CalibrationSolution``; cpu_s : CPU of the lap and solve, s
     plane_error_mm : (before, after) RMS error on the marker plane against the true rig
-        (the markers' pixels of the true cameras read through the site's / the calibrated
-        cameras, over a lap), or None when the truth is the site itself
+        (``rig_calibration.report.plane_error_mm`` of the site's / the calibrated cameras),
+        or None when the truth is the site itself
+    largest_move_m : the largest change of a camera's position, m
     """
 
     site: Site
@@ -38,24 +39,7 @@ class CalibrationRun:
     solution: object
     cpu_s: float
     plane_error_mm: tuple[float, float] | None
-
-
-def plane_error_mm(cameras, truth: Site, step_s: float = 0.1) -> float:
-    """RMS over a lap and the cameras that see it of the markers' error on their plane when
-    the true cameras' pixels are read through ``cameras`` (mm): what tracking inherits.
-    """
-    route = truth.route
-    errors = []
-    for t in np.arange(0.0, route.lap_period, step_s):
-        x, y, z, yaw = route.state_at(t)[:4]
-        pts = truth.markers.world_points(x, y, z, yaw)
-        for cam, true_cam in zip(cameras, truth.cameras):
-            if true_cam.sees(pts, 0.0).all():
-                seen = cam.pixel_to_plane(true_cam.project(pts), route.height)
-                errors.append(np.hypot(*(seen - pts)[:, :2].T))
-    if not errors:
-        return float('nan')
-    return 1e3 * float(np.sqrt(np.mean(np.square(np.concatenate(errors)))))
+    largest_move_m: float
 
 
 def calibrate_from_winder(site: Site, out_path: Path, *, truth_site: Site | None = None,
@@ -68,6 +52,7 @@ def calibrate_from_winder(site: Site, out_path: Path, *, truth_site: Site | None
     from lsvls_bringup.closed_loop import run_closed_loop
     from lsvls_bringup.scenarios import CALIBRATION_RUN_S, core_setup
     from rig_calibration.continuous import ContinuousCalibrationConfig
+    from rig_calibration.report import plane_error_mm
     from rig_calibration.rig_io import write_rig
 
     w = core_setup(None, extra)
@@ -93,5 +78,7 @@ def calibrate_from_winder(site: Site, out_path: Path, *, truth_site: Site | None
     if truth_site is not None:
         errors = (plane_error_mm(site.cameras, truth_site),
                   plane_error_mm(calibrated.cameras, truth_site))
+    moved = max(float(np.linalg.norm(a.position - b.position))
+                for a, b in zip(calibrated.cameras, site.cameras))
     return CalibrationRun(site=calibrated, path=path, solution=sol, cpu_s=run.cpu_s,
-                          plane_error_mm=errors)
+                          plane_error_mm=errors, largest_move_m=moved)

@@ -375,11 +375,9 @@ def run(args: argparse.Namespace) -> int:
         return code
     extra = ''
     if calibration is not None:
-        moved = max(float(((a.position - b.position) ** 2).sum() ** 0.5)
-                    for a, b in zip(calibration.site.cameras, load_site(rig_file).cameras))
         extra = ("## Calibration\n\nThe run tracked with a rig calibrated from the winder's "
                  'markers first (`--calibrate`, docs/rig_calibration.md): '
-                 f'{calibration_summary(calibration, moved)}.\n')
+                 f'{calibration_summary(calibration)}.\n')
     return max(code, write_reports(splits, site, out / 'report', restarts=restarts,
                                    extra_sections=extra))
 
@@ -398,20 +396,19 @@ def run_calibration(site, truth_site, out: Path, overrides):
     except (RuntimeError, ValueError, OSError) as exc:
         print(f'lsvls: calibration failed: {exc}', file=sys.stderr)
         return None
-    moved = max(float(((a.position - b.position) ** 2).sum() ** 0.5)
-                for a, b in zip(result.site.cameras, site.cameras))
-    print(f'lsvls: {calibration_summary(result, moved)}', flush=True)
+    print(f'lsvls: {calibration_summary(result)}', flush=True)
     return result
 
 
-def calibration_summary(result, moved_m: float) -> str:
+def calibration_summary(result) -> str:
     """One paragraph on a calibration lap (console and report)."""
     import numpy as np
 
     sol = result.solution
     text = (f'calibrated {result.path} in {result.cpu_s:.1f} s CPU: {sol.pair_epochs} pair, '
             f'{sol.single_epochs} single and {sol.anchor_epochs} home epochs, reprojection '
-            f'RMS {np.nanmean(sol.rms_px):.2f} px, largest camera move {1e3 * moved_m:.1f} mm')
+            f'RMS {np.nanmean(sol.rms_px):.2f} px, largest camera move '
+            f'{1e3 * result.largest_move_m:.1f} mm')
     if result.plane_error_mm is not None:
         before, after = result.plane_error_mm
         text += (f'; against the true rig, the marker-plane error is {before:.1f} mm with the '

@@ -321,6 +321,7 @@ class ContinuousCalibrator:
         self._r0 = np.array([c.rotation for c in site.cameras], dtype=float)
         self.positions = self._p0.copy()          # (C, 3) m, the current estimate
         self.rotations = self._r0.copy()          # (C, 3, 3) optical -> world
+        self._current: tuple[PinholeCamera, ...] | None = None   # cameras() of these
         self._fx = np.array([c.fx for c in site.cameras])
         self._fy = np.array([c.fy for c in site.cameras])
         self._cx = np.array([c.cx for c in site.cameras])
@@ -673,6 +674,7 @@ class ContinuousCalibrator:
             if res is None:
                 return None
         self.positions, self.rotations = positions, rotations
+        self._current = None
         self.counters['solves'] += 1
         self.counters['dropped_frames'] += dropped
         n_cam = len(self.site.cameras)
@@ -700,7 +702,9 @@ class ContinuousCalibrator:
         return solution
 
     def cameras(self) -> tuple[PinholeCamera, ...]:
-        """The site's cameras with the current pose estimates."""
-        return tuple(replace(cam, position=self.positions[k].copy(),
-                             rotation=self.rotations[k].copy())
-                     for k, cam in enumerate(self.site.cameras))
+        """The site's cameras with the current pose estimates (built once per solve)."""
+        if self._current is None:
+            self._current = tuple(replace(cam, position=self.positions[k].copy(),
+                                          rotation=self.rotations[k].copy())
+                                  for k, cam in enumerate(self.site.cameras))
+        return self._current

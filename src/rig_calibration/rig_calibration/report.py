@@ -163,3 +163,22 @@ def compare_rigs(calibrated: Site, truth: Site, camera_ids: tuple[int, ...] | No
         focal[cid] = float(100.0 * np.sqrt(0.5 * ((a.fx / b.fx - 1.0) ** 2
                                                   + (a.fy / b.fy - 1.0) ** 2)))
     return RigErrors(pos, axis, focal)
+
+
+def plane_error_mm(cameras, truth: Site, step_s: float = 0.1) -> float:
+    """RMS over a lap and the cameras that see it of the markers' error on their plane when
+    the true cameras' pixels are read through ``cameras`` (mm): what tracking inherits from
+    a camera model. NaN when no true camera sees the markers.
+    """
+    route = truth.route
+    errors = []
+    for t in np.arange(0.0, route.lap_period, step_s):
+        x, y, z, yaw = route.state_at(t)[:4]
+        pts = truth.markers.world_points(x, y, z, yaw)
+        for cam, true_cam in zip(cameras, truth.cameras):
+            if true_cam.sees(pts, 0.0).all():
+                seen = cam.pixel_to_plane(true_cam.project(pts), route.height)
+                errors.append(np.hypot(*(seen - pts)[:, :2].T))
+    if not errors:
+        return math.nan
+    return 1e3 * float(np.sqrt(np.mean(np.square(np.concatenate(errors)))))
