@@ -146,10 +146,10 @@ def run_closed_loop(site: Site, ekf_cfg: EkfConfig, sched_cfg: SchedulerConfig, 
     ``site``; None = ``site``. ``calibration``: a ``ContinuousCalibrationConfig`` to
     estimate the cameras' poses from the winder's markers (``rig_calibration.continuous``:
     every frame, at its capture time from a clock model of its own, with the filter's state
-    there as a fallback; the new cameras go to the pixel front or the triangulator), else
-    None. ``start_rest_s``: the winder rests at the
-    route's start pose this long before it drives the route, reaching the route's speed
-    after ``START_RAMP_S`` (the truth at t is then the route's at t - ``route_offset_s``).
+    there as a fallback; the new cameras go to the pixel front or the triangulator, and the
+    scheduler), else None. ``start_rest_s``: the winder rests at the route's start pose this
+    long before it drives the route, reaching the route's speed after ``START_RAMP_S`` (the
+    truth at t is then the route's at t - ``route_offset_s``).
     ``pixels``: (PixelConfig, PixelFrontConfig) for the EKF's pixels mode (each frame on its
     own through ``ekf_tracker.pixel_front.PixelFront``, as the node in that mode), else the
     triangulated chain.
